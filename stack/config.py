@@ -1,0 +1,52 @@
+"""The main job's configuration: one frozen tree, from defaults, a TOML file (`--config`) and flags, in that order."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from safety.supervisor import SafetyConfig
+from sim.twin import TwinConfig
+from stack.settings import require
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    servo_rate_hz: float = 125.0  # the Nova streams feedback every 8 ms
+    max_duration_s: float = 60.0  # hard cap on an episode, whatever the source does
+
+    def __post_init__(self):
+        require(1.0 <= self.servo_rate_hz <= 1000.0, "loop.servo_rate_hz",
+                f"must be in [1, 1000] Hz, got {self.servo_rate_hz}", "use 125 (the Nova's feedback rate)")
+        require(self.max_duration_s > 0, "loop.max_duration_s", f"must be > 0 s, got {self.max_duration_s}",
+                "use e.g. 60")
+
+
+@dataclass(frozen=True)
+class CameraConfig:
+    enabled: bool = True
+    rate_hz: float = 10.0
+    width: int = 160
+    height: int = 120
+
+    def __post_init__(self):
+        require(0 < self.rate_hz <= 60, "cameras.rate_hz", f"must be in (0, 60] Hz, got {self.rate_hz}", "use 10 or 30")
+        require(16 <= self.width <= 1280, "cameras.width", f"must be in [16, 1280] px, got {self.width}", "use 160")
+        require(16 <= self.height <= 960, "cameras.height", f"must be in [16, 960] px, got {self.height}", "use 120")
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    robot: Literal["sim"] = "sim"
+    arm: Literal["nova5", "nova2"] = "nova5"
+    seed: int = 0
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    twin: TwinConfig = field(default_factory=TwinConfig)
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+    cameras: CameraConfig = field(default_factory=CameraConfig)
+
+    def __post_init__(self):
+        steps = 1.0 / (self.loop.servo_rate_hz * self.twin.physics_dt)
+        require(abs(steps - round(steps)) < 1e-6, "loop.servo_rate_hz",
+                f"the servo period must be a whole number of physics steps ({self.twin.physics_dt} s); "
+                f"{self.loop.servo_rate_hz} Hz gives {steps:.3f}", "use 125, 250 or 500 Hz with physics_dt 0.002")

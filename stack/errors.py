@@ -1,0 +1,41 @@
+"""One root exception for the stack, and the few kinds a caller handles differently."""
+
+from __future__ import annotations
+
+
+class StackError(Exception):
+    """Root of every error the stack raises on purpose."""
+
+
+class ConfigError(StackError, ValueError):
+    """Bad configuration or input: names the field, what was wrong and how to fix it."""
+
+    def __init__(self, field: str, problem: str, fix: str = ""):
+        self.field, self.problem, self.fix = field, problem, fix
+        message = f"{field}: {problem}"
+        super().__init__(f"{message}; fix: {fix}" if fix else message)
+
+
+class LifecycleError(StackError, RuntimeError):
+    """A device was used out of order (for example streaming before enable)."""
+
+
+class DriverFault(StackError, RuntimeError):
+    """The hardware (or its emulator) failed: lost connection, stale feedback, controller error."""
+
+
+class ProtocolError(DriverFault):
+    """The controller answered with an error; carries its ErrorID and the documented meaning."""
+
+    def __init__(self, error_id: int, meaning: str, command: str = ""):
+        self.error_id, self.meaning, self.command = error_id, meaning, command
+        where = f" to {command}" if command else ""
+        super().__init__(f"controller replied ErrorID {error_id}{where}: {meaning}")
+
+
+class SafetyStop(StackError, RuntimeError):
+    """The safety supervisor stopped the arm; carries the reason."""
+
+
+class KinematicsError(StackError, ValueError):
+    """A kinematic request that cannot be met (for example an unreachable IK target)."""

@@ -1,0 +1,116 @@
+"""The fixed-rate servo loop: read state, ask the target source, pass the safety supervisor, send, record.
+
+Pacing comes from the clock: the twin's simulated time (the loop then runs as fast as the CPU allows, and physics
+advances exactly one servo period per tick) or the wall clock on hardware. A fault anywhere stops the arm through
+the supervisor before the error propagates, and observers (the recorder) are closed in every case.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from drivers.base import Driver, RobotState
+from safety.approval import ApprovedTarget
+from safety.supervisor import SafetySupervisor
+from stack.timing import TickTimer, TimingSummary
+
+
+class Clock(Protocol):
+    simulated: bool
+
+    def now_ns(self) -> int: ...
+
+    def sleep_until(self, t_ns: int) -> None: ...
+
+
+class TargetSource(Protocol):
+    """Gives the next servo-rate target (6 joints rad + gripper), or None when the episode is over."""
+
+    def next_target(self, state: RobotState, tick: int, t: float) -> np.ndarray | None: ...
+
+
+@dataclass(frozen=True)
+class TickRecord:
+    """What happened in one tick, as observers (recorder, executed-action tap) see it."""
+
+    tick: int
+    t: float  # s since the loop started (loop clock)
+    state: RobotState
+    proposal: np.ndarray | None
+    approved: ApprovedTarget
+
+
+class TickObserver(Protocol):
+    def on_tick(self, record: TickRecord) -> None: ...
+
+
+@dataclass(frozen=True)
+class LoopReport:
+    ticks: int
+    duration_s: float  # loop-clock time covered
+    wall_s: float
+    finished: bool  # the source said the episode was over (not cut by max_ticks or a stop)
+    timing: TimingSummary
+    observer_timing: TimingSummary
+    final_state: RobotState
+
+
+class ControlLoop:
+    def __init__(
+        self,
+        driver: Driver,
+        supervisor: SafetySupervisor,
+        source: TargetSource,
+        clock: Clock,
+        rate_hz: float = 125.0,
+        observers: tuple[TickObserver, ...] = (),
+    ):
+        self.driver, self.supervisor, self.source, self.clock = driver, supervisor, source, clock
+        self.period_ns = round(1e9 / rate_hz)
+        self.observers = observers
+        self.timer = TickTimer(self.period_ns / 1e9)  # the servo-critical path: read, source, supervisor, send
+        self.observer_timer = TickTimer(self.period_ns / 1e9)  # recorder, cameras on the twin
+
+    def run(self, max_ticks: int) -> LoopReport:
+        """Run until the source is done or `max_ticks`; the supervisor must already be started."""
+        wall_start = time.perf_counter()
+        start_ns = self.clock.now_ns()
+        finished = False
+        tick = 0
+        state = self.driver.read_state()
+        try:
+            while tick < max_ticks:
+                scheduled = start_ns + tick * self.period_ns
+                self.clock.sleep_until(scheduled)
+                work_start = time.perf_counter()
+                late_s = 0.0 if self.clock.simulated else max(0.0, (self.clock.now_ns() - scheduled) / 1e9)
+                state = self.driver.read_state()
+                t = (scheduled - start_ns) / 1e9
+                proposal = self.source.next_target(state, tick, t)
+                if proposal is None:
+                    finished = True
+                    break
+                approved = self.supervisor.command(proposal, state, tick)
+                control_done = time.perf_counter()
+                record = TickRecord(tick, t, state, proposal, approved)
+                for observer in self.observers:
+                    observer.on_tick(record)
+                self.timer.record(control_done - work_start, late_s)
+                self.observer_timer.record(time.perf_counter() - control_done, 0.0)
+                tick += 1
+        except BaseException as err:  # KeyboardInterrupt included: the arm must stop whatever happened
+            self.supervisor.protective_stop(tick, f"control loop aborted: {type(err).__name__}: {err}")
+            raise
+        return LoopReport(
+            ticks=tick,
+            duration_s=tick * self.period_ns / 1e9,
+            wall_s=time.perf_counter() - wall_start,
+            finished=finished,
+            timing=self.timer.summary(),
+            observer_timing=self.observer_timer.summary(),
+            final_state=state,
+        )

@@ -1,0 +1,146 @@
+"""`python -m stack.run --robot sim`: run one headless episode on the twin (or a real Nova) and print a summary.
+
+Defaults are embedded: no config file, no hardware and no network are needed for `--robot sim`. A TOML file
+(`--config`) overrides the defaults and flags override the file; every bad value is reported with its field name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drivers.base import Driver
+from safety.supervisor import SafetySupervisor
+from stack.config import RunConfig
+from stack.description import ARM_NAMES, arm_spec
+from stack.errors import ConfigError, StackError
+from stack.loop import ControlLoop, LoopReport
+from stack.motion import ScriptedMotion, demo_waypoints
+from stack.settings import from_dict, load_toml
+
+
+@dataclass
+class EpisodeResult:
+    report: LoopReport
+    supervisor: SafetySupervisor
+    camera_frames: int
+    camera_render_s: float
+    tracking_error_rad: float  # |measured - last approved| at the end, max over joints
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m stack.run",
+        description="Run one episode of the Nova stack: a scripted motion (until a policy checkpoint is given) "
+        "executed through the safety supervisor on the MuJoCo twin or a real arm.",
+    )
+    parser.add_argument("--robot", choices=["sim"], default=None, help="which driver: sim = the MuJoCo twin (default)")
+    parser.add_argument("--arm", choices=ARM_NAMES, default=None, help="arm model (default nova5)")
+    parser.add_argument("--config", type=Path, help="TOML file with settings (see docs/configuration.md); flags win")
+    parser.add_argument("--servo-rate", type=float, metavar="HZ", help="servo loop rate (default 125 Hz)")
+    parser.add_argument("--max-duration", type=float, metavar="S", help="hard cap on the episode length (default 60 s)")
+    parser.add_argument("--no-cameras", action="store_true", help="do not render the head and wrist cameras")
+    parser.add_argument("--camera-rate", type=float, metavar="HZ", help="camera frame rate (default 10 Hz)")
+    parser.add_argument("--seed", type=int, help="random seed (default 0)")
+    parser.add_argument("--quiet", action="store_true", help="print only the one-line result")
+    return parser
+
+
+def config_from_args(args: argparse.Namespace) -> RunConfig:
+    """Defaults <- TOML file <- flags, validated by the config dataclasses."""
+    config = load_toml(RunConfig, args.config) if args.config else RunConfig()
+    top = {k: v for k, v in {"robot": args.robot, "arm": args.arm, "seed": args.seed}.items() if v is not None}
+    loop = {k: v for k, v in {"servo_rate_hz": args.servo_rate, "max_duration_s": args.max_duration}.items()
+            if v is not None}
+    cameras = {k: v for k, v in {"rate_hz": args.camera_rate, "enabled": False if args.no_cameras else None}.items()
+               if v is not None}
+    data = dataclasses.asdict(config)
+    data.update(top)
+    data["loop"].update(loop)
+    data["cameras"].update(cameras)
+    return from_dict(RunConfig, data)
+
+
+def run_episode(config: RunConfig) -> EpisodeResult:
+    """Build the twin, its driver and supervisor, and run the scripted episode through the control loop."""
+    from sim.cameras import TwinCameras
+    from sim.clock import TwinClock
+    from sim.twin import Twin
+    from sim.twin_driver import TwinDriver
+
+    arm = arm_spec(config.arm)
+    twin = Twin(arm, config.twin)
+    period = 1.0 / config.loop.servo_rate_hz
+    driver: Driver = TwinDriver(twin)
+    observers = []
+    cameras = None
+    if config.cameras.enabled:
+        from sim.render import CameraRig
+
+        rig = CameraRig(twin.model, arm.cameras, config.cameras.width, config.cameras.height)
+        cameras = TwinCameras(twin, rig, round(config.loop.servo_rate_hz / config.cameras.rate_hz))
+        observers.append(cameras)
+    try:
+        with driver:
+            driver.enable()
+            supervisor = SafetySupervisor(arm, driver, period, config.safety)
+            supervisor.start(driver.read_state())
+            source = ScriptedMotion(arm, demo_waypoints(arm))
+            loop = ControlLoop(driver, supervisor, source, TwinClock(twin), config.loop.servo_rate_hz, tuple(observers))
+            report = loop.run(max_ticks=round(config.loop.max_duration_s * config.loop.servo_rate_hz))
+            driver.stop()
+            driver.disable()
+    finally:
+        if cameras is not None:
+            cameras.rig.close()
+    error = float(np.max(np.abs(report.final_state.q - supervisor.last_approved.q)))
+    return EpisodeResult(
+        report=report,
+        supervisor=supervisor,
+        camera_frames=cameras.frames if cameras else 0,
+        camera_render_s=cameras.render_s if cameras else 0.0,
+        tracking_error_rad=error,
+    )
+
+
+def summarize(config: RunConfig, result: EpisodeResult) -> str:
+    r = result.report
+    lines = [
+        f"robot {config.robot} ({config.arm}): {'finished' if r.finished else 'stopped'} after {r.duration_s:.2f} s "
+        f"of robot time in {r.wall_s:.2f} s wall ({r.duration_s / max(r.wall_s, 1e-9):.1f}x real time)",
+        f"servo loop: {r.timing.describe()}",
+        f"observers (recorder, twin cameras) per tick: p50 {r.observer_timing.work_p50_s * 1e3:.3f} ms, "
+        f"max {r.observer_timing.work_max_s * 1e3:.3f} ms",
+        f"safety: {result.supervisor.state.value}, {len(result.supervisor.events)} events"
+        + "".join(f"\n  tick {e.tick}: {e.kind}: {e.reason}" for e in result.supervisor.events[:10]),
+        f"final tracking error: {np.degrees(result.tracking_error_rad):.3f} deg",
+    ]
+    if result.camera_frames:
+        fps = result.camera_frames / max(result.camera_render_s, 1e-9)
+        lines.append(f"cameras: {result.camera_frames} frames rendered ({fps:.0f} frames/s while rendering)")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        config = config_from_args(args)
+        result = run_episode(config)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except StackError as err:
+        print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
+        return 1
+    text = summarize(config, result)
+    print(text.splitlines()[0] if args.quiet else text)
+    return 0 if result.report.finished else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
