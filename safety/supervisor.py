@@ -16,6 +16,7 @@ from drivers.base import Driver, RobotState
 from safety.approval import ApprovedTarget, seal_target
 from stack.description import ArmSpec
 from stack.errors import SafetyStop
+from stack.proposal import Proposal
 from stack.settings import require
 
 
@@ -61,15 +62,15 @@ class SafetySupervisor:
         """Begin from where the arm really is, so the first target is a hold, never a jump."""
         self.last_approved = seal_target(state.q, state.gripper, self.servo_period, tick, state.stamp_ns)
 
-    def command(self, proposal: np.ndarray, state: RobotState, tick: int) -> ApprovedTarget:
-        """Check `proposal` (6 joints rad + gripper), send what is safe, return what was sent."""
+    def command(self, proposal: Proposal, state: RobotState, tick: int) -> ApprovedTarget:
+        """Check `proposal.target` (6 joints rad + gripper), send what is safe, return what was sent."""
         if self.last_approved is None:
             raise SafetyStop("SafetySupervisor.command() before start(); call start(state) once the driver is enabled")
         if state.is_fault and self.state is SafetyState.NORMAL:
             self.protective_stop(tick, f"driver reports {state.mode.value}: {state.message or 'no message'}")
         if self.state is not SafetyState.NORMAL:
             return self._send_hold(tick, state)
-        proposal = np.asarray(proposal, dtype=float)
+        proposal = np.asarray(proposal.target, dtype=float)
         if proposal.shape != (self.arm.dof + 1,) or not np.all(np.isfinite(proposal)):
             self.protective_stop(tick, f"proposal not 7 finite numbers: {np.array2string(proposal, precision=3)}")
             return self._send_hold(tick, state)

@@ -16,6 +16,7 @@ import numpy as np
 from drivers.base import Driver, RobotState
 from safety.approval import ApprovedTarget
 from safety.supervisor import SafetySupervisor
+from stack.proposal import Proposal
 from stack.timing import TickTimer, TimingSummary
 
 
@@ -28,9 +29,9 @@ class Clock(Protocol):
 
 
 class TargetSource(Protocol):
-    """Gives the next servo-rate target (6 joints rad + gripper), or None when the episode is over."""
+    """Gives the next servo-rate proposal, or None when the episode is over."""
 
-    def next_target(self, state: RobotState, tick: int, t: float) -> np.ndarray | None: ...
+    def next_target(self, state: RobotState, tick: int, t: float) -> Proposal | None: ...
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,7 @@ class TickRecord:
     tick: int
     t: float  # s since the loop started (loop clock)
     state: RobotState
-    proposal: np.ndarray | None
+    proposal: Proposal
     approved: ApprovedTarget
 
 

@@ -12,6 +12,7 @@ import numpy as np
 
 from drivers.base import RobotState
 from stack.description import ArmSpec
+from stack.proposal import Proposal
 
 # Minimum-jerk profile s(u) = 10u^3 - 15u^4 + 6u^5 peaks at 1.875 (velocity) and 5.7735 (acceleration) per unit.
 _PEAK_VELOCITY = 1.875
@@ -66,7 +67,7 @@ class ScriptedMotion:
             q, g = q1, wp.gripper
         self.duration = t
 
-    def next_target(self, state: RobotState, tick: int, t: float) -> np.ndarray | None:
+    def next_target(self, state: RobotState, tick: int, t: float) -> Proposal | None:
         if not self._segments:
             self._plan(np.asarray(state.q, dtype=float), float(state.gripper))
         if t > self.duration:
@@ -75,6 +76,6 @@ class ScriptedMotion:
             if t <= start + duration:
                 u = min(max((t - start) / duration, 0.0), 1.0)
                 s = u**3 * (10 - 15 * u + 6 * u**2)
-                return np.concatenate([q0 + s * (q1 - q0), [g0 + s * (g1 - g0)]])
+                return Proposal(np.concatenate([q0 + s * (q1 - q0), [g0 + s * (g1 - g0)]]))
         last = self._segments[-1]
-        return np.concatenate([last[3], [last[5]]])
+        return Proposal(np.concatenate([last[3], [last[5]]]))

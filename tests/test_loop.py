@@ -10,6 +10,7 @@ from sim.twin_driver import TwinDriver
 from stack.clock import WallClock
 from stack.loop import ControlLoop
 from stack.motion import ScriptedMotion, Waypoint, demo_waypoints
+from stack.proposal import Proposal
 
 
 class Recorder:
@@ -25,7 +26,8 @@ class FunctionSource:
         self.fn = fn
 
     def next_target(self, state, tick, t):
-        return self.fn(state, tick, t)
+        target = self.fn(state, tick, t)
+        return None if target is None else Proposal(target)
 
 
 def _setup(arm, rate=125.0):
@@ -114,7 +116,7 @@ def test_scripted_motion_respects_its_limit_fraction(arm):
     _, driver, _ = _setup(arm)
     state = driver.read_state()
     source.next_target(state, 0, 0.0)  # plans from the measured start
-    q = np.array([source.next_target(state, 0, t)[:6] for t in np.arange(0, source.duration, 0.001)])
+    q = np.array([source.next_target(state, 0, t).target[:6] for t in np.arange(0, source.duration, 0.001)])
     speed = np.abs(np.diff(q, axis=0)).max() / 0.001
     assert speed <= 0.5 * arm.v_max[0] * 1.001
     assert speed > 0.4 * arm.v_max[0]  # not needlessly slow either

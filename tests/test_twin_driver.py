@@ -9,6 +9,7 @@ from safety.supervisor import SafetySupervisor
 from sim.twin import Twin
 from sim.twin_driver import TwinDriver
 from stack.errors import LifecycleError, SafetyStop
+from stack.proposal import Proposal
 
 
 @pytest.fixture
@@ -32,7 +33,7 @@ def test_streaming_before_enable_says_to_enable(driver, arm):
     assert state.mode is RobotMode.DISABLED
     supervisor.start(state)
     with pytest.raises(LifecycleError, match=r"send\(\) needs the driver enabled.*call enable\(\) first"):
-        supervisor.command(np.append(arm.home, 1.0), state, tick=1)
+        supervisor.command(Proposal(np.append(arm.home, 1.0)), state, tick=1)
 
 
 def test_enable_twice_and_connect_twice_are_refused(driver):
@@ -78,7 +79,7 @@ def test_estop_faults_until_cleared_and_the_arm_holds(driver, arm):
         driver.estop()
         state = driver.read_state()
         assert state.mode is RobotMode.ESTOP and state.is_fault
-        held = supervisor.command(np.append(arm.home + 0.3, 1.0), state, tick=1)
+        held = supervisor.command(Proposal(np.append(arm.home + 0.3, 1.0)), state, tick=1)
         np.testing.assert_allclose(held.q, arm.home, atol=1e-9)  # nothing new reached the arm
         assert supervisor.state.value == "protective_stop"
         with pytest.raises(LifecycleError, match="clear_fault"):

@@ -1,0 +1,1 @@
+"""Kinematics on the shared description: Pinocchio for FK and Jacobians, mink (on MuJoCo) for IK."""
