@@ -1,0 +1,22 @@
+"""Policies: the flow-matching base VLA, Mamba-2 execution memory, the ActMem plug-in, training and the runner.
+
+Hardware-agnostic: nothing here imports drivers/, sim/, stack/, safety/ or logs/.
+"""
+
+from policies.config import ACTION_DIM, STATE_DIM, BaseConfig, PluginConfig, base_preset, plugin_preset
+from policies.errors import (
+    CheckpointError,
+    DataError,
+    ObservationError,
+    PolicyConfigError,
+    PolicyError,
+    ProtocolError,
+)
+from policies.observation import Observation
+from policies.runner import PolicyRunner
+
+__all__ = [
+    "ACTION_DIM", "STATE_DIM", "BaseConfig", "CheckpointError", "DataError", "Observation", "ObservationError",
+    "PluginConfig", "PolicyConfigError", "PolicyError", "PolicyRunner", "ProtocolError", "base_preset",
+    "plugin_preset",
+]

@@ -1,0 +1,81 @@
+"""Checkpoints: one torch.save file with the configs, the state dicts and the normalisation statistics.
+
+Loading uses torch.load(weights_only=True): only tensors and plain containers, no code, nothing fetched. A plug-in
+checkpoint also holds its (frozen) base, so one file deploys ActMem, and the same file can run the base alone.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from policies.base.model import FlowVLA
+from policies.config import BaseConfig, PluginConfig
+from policies.errors import CheckpointError
+from policies.plugin.actmem import ActMem
+from policies.transforms import Normalization
+
+FORMAT = "nova-policies/actmem/1"
+
+
+@dataclass(frozen=True)
+class LoadedPolicy:
+    base: FlowVLA
+    norm: Normalization
+    plugin: ActMem | None
+    meta: dict[str, Any]
+
+
+def save_checkpoint(
+    path: str | Path, base: FlowVLA, norm: Normalization, plugin: ActMem | None = None, meta: dict | None = None
+) -> None:
+    """Write atomically (a temporary file, then rename), so a crash never leaves half a checkpoint."""
+    if plugin is not None and plugin.base is not base:
+        raise CheckpointError("the plug-in was built on another base object than the one being saved")
+    payload = {
+        "format": FORMAT,
+        "base_config": base.cfg.to_dict(),
+        "base_state": base.state_dict(),
+        "normalization": norm.to_dict(),
+        "plugin_config": None if plugin is None else plugin.cfg.to_dict(),
+        "plugin_state": None if plugin is None else plugin.plugin_state_dict(),
+        "meta": dict(meta or {}),
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+
+
+def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> LoadedPolicy:
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint file (train one with `python -m policies.train`)")
+    try:
+        payload = torch.load(path, map_location=device, weights_only=True)
+    except Exception as err:  # torch raises several unrelated types for a foreign or damaged file
+        raise CheckpointError(f"{path}: not a readable policy checkpoint ({type(err).__name__}: {err})") from None
+    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
+        got = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
+        raise CheckpointError(f"{path}: format {got!r}, expected {FORMAT!r}")
+    base = FlowVLA(BaseConfig.from_dict(payload["base_config"])).to(device)
+    _load(base, payload["base_state"], path, "base")
+    base.eval()
+    plugin = None
+    if payload["plugin_config"] is not None:
+        plugin = ActMem(base, PluginConfig.from_dict(payload["plugin_config"])).to(device)
+        plugin.load_plugin_state_dict(payload["plugin_state"])
+        plugin.eval()
+    return LoadedPolicy(base, Normalization.from_dict(payload["normalization"]), plugin, payload["meta"])
+
+
+def _load(module: torch.nn.Module, state: dict, path: Path, what: str) -> None:
+    try:
+        module.load_state_dict(state)
+    except RuntimeError as err:
+        raise CheckpointError(f"{path}: {what} weights do not match the stored config ({err})") from None

@@ -1,0 +1,121 @@
+"""The training data format: episodes of per-action-step arrays, one `.npz` file per episode.
+
+An episode file holds (T = action steps, all at the action rate):
+  state        float32 (T, 7)   robot state observed at step t (6 joints rad + gripper opening [0, 1])
+  executed     float32 (T, 7)   the action REALLY executed at step t (post-safety target; DESIGN.md)
+  instruction  str (0-d array)  the task in words
+  images_head  uint8 (T, h, w, 3)   optional, with images_wrist: the camera frames at step t
+  images_wrist uint8 (T, h, w, 3)   optional
+  objects      float32 (T, k)   optional: flat object poses at step t (the low-dimensional mode)
+Training samples at step t: the observation at t, the chunk target A_t = executed[t : t + H] (padded with the
+last action and masked past the episode end), and for the plug-in the memory of executed[:t] in s-blocks
+(t a multiple of s, as at inference).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from policies.config import ACTION_DIM, CAMERAS, STATE_DIM
+from policies.errors import DataError
+
+
+@dataclass(frozen=True, eq=False)
+class Episode:
+    state: np.ndarray
+    executed: np.ndarray
+    instruction: str
+    images: dict[str, np.ndarray] = field(default_factory=dict)
+    objects: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        t = _check(self.state, "state", np.float32, (None, STATE_DIM))
+        _check(self.executed, "executed", np.float32, (t, ACTION_DIM))
+        if t == 0:
+            raise DataError("Episode.state is empty: an episode needs at least one action step")
+        if not isinstance(self.instruction, str):
+            raise DataError(f"Episode.instruction must be a str, got {type(self.instruction).__name__}")
+        if set(self.images) - set(CAMERAS) or (self.images and set(self.images) != set(CAMERAS)):
+            raise DataError(f"Episode.images must hold both cameras {CAMERAS} or none, got {sorted(self.images)}")
+        for cam, frames in self.images.items():
+            _check(frames, f"images_{cam}", np.uint8, (t, None, None, 3))
+        if self.objects is not None:
+            _check(self.objects, "objects", np.float32, (t, None))
+
+    @property
+    def length(self) -> int:
+        return self.state.shape[0]
+
+
+def _check(x: object, name: str, dtype: type, shape: tuple[int | None, ...]) -> int:
+    if not isinstance(x, np.ndarray) or x.dtype != dtype or x.ndim != len(shape):
+        got = f"{x.dtype} {x.shape}" if isinstance(x, np.ndarray) else type(x).__name__
+        want = tuple("N" if s is None else s for s in shape)
+        raise DataError(f"episode field {name!r} must be {np.dtype(dtype).name} of shape {want}, got {got}")
+    for have, want in zip(x.shape, shape):
+        if want is not None and have != want:
+            raise DataError(f"episode field {name!r} has shape {x.shape}, expected {shape} (None: any)")
+    if x.dtype.kind == "f" and not np.all(np.isfinite(x)):
+        raise DataError(f"episode field {name!r} contains NaN or inf")
+    return x.shape[0]
+
+
+def save_episode(path: str | Path, episode: Episode) -> None:
+    arrays = {"state": episode.state, "executed": episode.executed, "instruction": np.array(episode.instruction)}
+    arrays.update({f"images_{cam}": frames for cam, frames in episode.images.items()})
+    if episode.objects is not None:
+        arrays["objects"] = episode.objects
+    np.savez_compressed(path, **arrays)
+
+
+def load_episode(path: str | Path) -> Episode:
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            files = set(f.files)
+            missing = {"state", "executed", "instruction"} - files
+            if missing:
+                raise DataError(f"{path}: missing {sorted(missing)} (format: policies/data.py)")
+            images = {cam: f[f"images_{cam}"] for cam in CAMERAS if f"images_{cam}" in files}
+            objects = f["objects"] if "objects" in files else None
+            return Episode(f["state"], f["executed"], str(f["instruction"]), images, objects)
+    except DataError as err:
+        raise DataError(f"{path}: {err}") from None
+    except (OSError, ValueError) as err:
+        raise DataError(f"{path}: not a readable .npz episode ({err})") from None
+
+
+def load_episodes(path: str | Path) -> list[Episode]:
+    """A folder of episode `.npz` files (sorted by name), or one `.npz` file (one episode)."""
+    path = Path(path)
+    if path.is_dir():
+        files = sorted(path.glob("*.npz"))
+        if not files:
+            raise DataError(f"{path}: no .npz episode files in this folder")
+        return [load_episode(p) for p in files]
+    if path.suffix == ".npz" and path.is_file():
+        return [load_episode(path)]
+    raise DataError(f"{path}: expected a folder of .npz episodes or one .npz file")
+
+
+def chunk_target(executed: np.ndarray, t: int, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """A_t = executed[t : t + H], padded with the last action past the end; mask marks the real steps."""
+    window = executed[t : t + horizon]
+    valid = window.shape[0]
+    pad = np.repeat(executed[-1:], horizon - valid, axis=0)
+    mask = np.arange(horizon) < valid
+    return np.concatenate([window, pad]).astype(np.float32), mask
+
+
+def query_steps(length: int, block: int) -> range:
+    """The steps the policy is queried at: every s-th step, from 0."""
+    return range(0, length, block)
+
+
+def history_blocks(executed: np.ndarray, t: int, block: int) -> np.ndarray:
+    """executed[:t] as (t // s, s, 7) blocks, exactly what the runner is fed before the query at t."""
+    if t % block:
+        raise ValueError(f"query step t={t} must be a multiple of the block length s={block}")
+    return executed[:t].reshape(t // block, block, executed.shape[1])

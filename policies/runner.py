@@ -1,0 +1,128 @@
+"""PolicyRunner: the hardware-agnostic policy the control loop calls.
+
+Per episode: reset(instruction); then alternate act(obs) -> chunk (H, 7) and feed_executed(block, mask) with the
+s actions REALLY executed (post-safety targets; a block cut short padded and masked). The memory is updated only
+from what is fed, never from the predicted chunk. Calling act() twice without feed_executed() in between (or
+feed_executed() without an outstanding chunk) raises ProtocolError: a query with nothing fed means the memory
+would silently skip a block, so the loop must feed an all-False mask when nothing was executed. A base-only runner
+follows the same protocol; its feed_executed() validates the block and changes nothing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from policies.base.model import FlowVLA
+from policies.checkpoint import load_checkpoint
+from policies.config import ACTION_DIM
+from policies.errors import ObservationError, ProtocolError
+from policies.observation import Observation
+from policies.plugin.actmem import ActMem
+from policies.plugin.memory import MemoryState
+from policies.transforms import Normalization, Transforms, tokenize
+
+
+class PolicyRunner:
+    def __init__(self, base: FlowVLA, norm: Normalization, plugin: ActMem | None = None, *, seed: int = 0) -> None:
+        if plugin is not None and plugin.base is not base:
+            raise ValueError("PolicyRunner: the plug-in must be built on the given base")
+        self.base, self.plugin = base.eval(), None if plugin is None else plugin.eval()
+        self.transforms = Transforms(base.cfg, norm)
+        self._param = next(base.parameters())
+        self._generator = torch.Generator(device=self._param.device).manual_seed(seed)
+        self._instruction: str | None = None
+        self._awaiting_feed = False
+        self._memory: MemoryState | None = None
+
+    @classmethod
+    def from_checkpoint(
+        cls, path: str | Path, *, seed: int = 0, device: str = "cpu", use_plugin: bool = True
+    ) -> PolicyRunner:
+        """Load a checkpoint; use_plugin=False runs its base alone (the memoryless baseline)."""
+        loaded = load_checkpoint(path, device)
+        return cls(loaded.base, loaded.norm, loaded.plugin if use_plugin else None, seed=seed)
+
+    @property
+    def horizon(self) -> int:
+        """H: actions per chunk."""
+        return self.base.cfg.horizon
+
+    @property
+    def exec_steps(self) -> int:
+        """s: actions executed (and fed back) per query."""
+        return self.base.cfg.exec_steps
+
+    @property
+    def action_rate_hz(self) -> float:
+        return self.base.cfg.action_rate_hz
+
+    @property
+    def uses_memory(self) -> bool:
+        return self.plugin is not None and self.plugin.memory is not None
+
+    def reset(self, instruction: str, seed: int | None = None) -> None:
+        """Start an episode: clear the memory; optionally re-seed the noise."""
+        tokenize(instruction, self.base.cfg.max_text_tokens)  # fail now, not at the first query
+        if seed is not None:
+            self._generator.manual_seed(seed)
+        self._instruction = instruction
+        self._awaiting_feed = False
+        self._memory = None
+        if self.uses_memory:
+            self._memory = self.plugin.memory.init_state(1, self._param.dtype, self._param.device)
+
+    @torch.inference_mode()
+    def act(self, obs: Observation) -> np.ndarray:
+        """The next chunk, (H, 7) float32 in SI units (rad, gripper opening in [0, 1])."""
+        if self._instruction is None:
+            raise ProtocolError("act() before reset(instruction): start the episode first")
+        if self._awaiting_feed:
+            raise ProtocolError(
+                "act() called twice without feed_executed(): feed the block that was executed since the last chunk "
+                f"(shape ({self.exec_steps}, 7), with an all-False mask if nothing ran)"
+            )
+        if not isinstance(obs, Observation):
+            raise ObservationError(f"act() needs a policies.Observation, got {type(obs).__name__}")
+        if obs.instruction != self._instruction:
+            raise ProtocolError(
+                f"observation instruction {obs.instruction!r} differs from the episode's {self._instruction!r}: "
+                "call reset(new_instruction) to start a new episode"
+            )
+        batch = self.transforms.observations([obs], dtype=self._param.dtype)
+        prefix = self.base.encode_prefix(batch)
+        noise = torch.randn(
+            (1, self.horizon, ACTION_DIM), generator=self._generator, dtype=self._param.dtype, device=self._param.device
+        )
+        if self.plugin is None:
+            chunk = self.base.sample(prefix, noise)
+        else:
+            chunk = self.plugin.sample(prefix, noise, None if self._memory is None else self._memory.m)
+        self._awaiting_feed = True
+        return self.transforms.actions_out(chunk[0])
+
+    @torch.inference_mode()
+    def feed_executed(self, block: np.ndarray, mask: np.ndarray) -> None:
+        """Give the memory the s actions really executed since the last act(); mask False marks padding."""
+        if not self._awaiting_feed:
+            raise ProtocolError("feed_executed() without an outstanding chunk: call act() first (once per block)")
+        s = self.exec_steps
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (s,):
+            got = f"{mask.dtype} {mask.shape}" if isinstance(mask, np.ndarray) else type(mask).__name__
+            raise ObservationError(f"feed_executed mask must be a bool array of shape ({s},), got {got}")
+        if not isinstance(block, np.ndarray) or block.dtype.kind != "f" or block.shape != (s, ACTION_DIM):
+            got = f"{block.dtype} {block.shape}" if isinstance(block, np.ndarray) else type(block).__name__
+            raise ObservationError(
+                f"feed_executed block must be a float array of shape ({s}, {ACTION_DIM}) (pad a short block and "
+                f"mask the padding), got {got}"
+            )
+        if not np.all(np.isfinite(block[mask])):
+            raise ObservationError("feed_executed block has NaN or inf in a valid (mask True) row")
+        if self.uses_memory:
+            clean = np.where(mask[:, None], block, 0.0)
+            x = self.transforms.actions_in(clean, dtype=self._param.dtype).to(self._param.device)
+            flags = torch.as_tensor(mask, device=self._param.device)
+            self._memory = self.plugin.memory.update(self._memory, x[None], flags[None])
+        self._awaiting_feed = False

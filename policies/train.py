@@ -1,0 +1,107 @@
+"""Command line: train the base VLA or the ActMem plug-in on episode files (format: policies/data.py).
+
+  python -m policies.train --data DIR_OR_NPZ --stage base --out runs/base.pt [--preset small] [--obs-mode lowdim]
+  python -m policies.train --data DIR_OR_NPZ --stage plugin --base runs/base.pt --out runs/actmem.pt \
+      [--handover 0.4] [--mamba-layers 2] [--mamba-width 128] [--pae-depth 4] [--ablation full]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import torch
+
+from policies.checkpoint import load_checkpoint, save_checkpoint
+from policies.config import ABLATIONS, OBS_MODES, base_preset, plugin_preset
+from policies.data import load_episodes
+from policies.errors import PolicyError
+from policies.training import TrainConfig, train_base, train_plugin
+
+PRESETS = ("toy", "small", "pi05")
+
+
+def _layers(text: str) -> tuple[int, ...]:
+    try:
+        return tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated layer indices like 0,2,4, got {text!r}") from None
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m policies.train", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", required=True, help="folder of episode .npz files, or one .npz episode")
+    p.add_argument("--stage", required=True, choices=("base", "plugin"))
+    p.add_argument("--out", required=True, help="checkpoint file to write")
+    p.add_argument("--base", help="base checkpoint (required for --stage plugin)")
+    p.add_argument("--preset", default="small", choices=PRESETS, help="model size preset (default: small)")
+    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--episodes-per-batch", type=int, default=8, help="plug-in: episodes whose memory runs per step")
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    g = p.add_argument_group("base (--stage base)")
+    g.add_argument("--obs-mode", choices=OBS_MODES, default="lowdim")
+    g.add_argument("--horizon", type=int, help="H, actions per chunk")
+    g.add_argument("--exec-steps", type=int, help="s, actions executed per query (the memory's block length)")
+    g.add_argument("--num-steps", type=int, help="n Euler steps")
+    g = p.add_argument_group("plug-in (--stage plugin)")
+    g.add_argument("--ablation", choices=ABLATIONS, default="full")
+    g.add_argument("--handover", type=float, help="r in (0, 1]: the PAE's share of the flow time")
+    g.add_argument("--mamba-layers", type=int, help="N")
+    g.add_argument("--mamba-width", type=int, help="d_m")
+    g.add_argument("--pae-depth", type=int, help="P")
+    g.add_argument("--pae-layers", type=_layers, help="AE layers to copy, e.g. 0,2,3,5 (default: evenly spaced)")
+    g.add_argument("--history-tokens", type=int)
+    return p
+
+
+def _overrides(args: argparse.Namespace, names: dict[str, str]) -> dict:
+    return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg) is not None}
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+    try:
+        train = TrainConfig(steps=args.steps, batch_size=args.batch_size, episodes_per_batch=args.episodes_per_batch,
+                            lr=args.lr, seed=args.seed, progress=not args.no_progress)
+        episodes = load_episodes(args.data)
+        start = time.monotonic()
+        if args.stage == "base":
+            objects = episodes[0].objects
+            object_dim = 0 if args.obs_mode == "images" or objects is None else objects.shape[1]
+            cfg = base_preset(args.preset, obs_mode=args.obs_mode, object_dim=object_dim, **_overrides(
+                args, {"horizon": "horizon", "exec_steps": "exec_steps", "num_steps": "num_steps"}))
+            model, norm, losses = train_base(episodes, cfg, train)
+            save_checkpoint(args.out, model, norm, meta={"stage": "base", "data": str(args.data), "seed": args.seed})
+        else:
+            if not args.base:
+                raise PolicyError("--stage plugin needs --base BASE_CHECKPOINT (train one with --stage base)")
+            loaded = load_checkpoint(args.base)
+            fields = _overrides(args, {
+                "handover": "handover", "mamba_layers": "mamba_layers", "mamba_width": "mamba_width",
+                "pae_depth": "pae_depth", "pae_layers": "pae_layers", "history_tokens": "history_tokens"})
+            if args.pae_layers is not None:
+                fields.setdefault("pae_depth", len(args.pae_layers))
+            cfg = plugin_preset(args.preset, ablation=args.ablation, **fields)
+            model, losses = train_plugin(episodes, loaded.base, loaded.norm, cfg, train)
+            plugin_params, base_params = model.parameter_counts()
+            print(f"plug-in parameters: {plugin_params} ({100 * plugin_params / base_params:.2f}% of the base)")
+            save_checkpoint(args.out, loaded.base, loaded.norm, model,
+                            meta={"stage": "plugin", "data": str(args.data), "seed": args.seed, "base": args.base})
+    except PolicyError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"trained {args.stage} for {args.steps} steps in {time.monotonic() - start:.1f} s "
+          f"(final loss {sum(losses[-50:]) / len(losses[-50:]):.4f}); wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
