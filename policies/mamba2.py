@@ -114,6 +114,8 @@ class Mamba2(nn.Module):
     ) -> tuple[torch.Tensor, Mamba2State]:
         """Chunked form over u (B, T, d_model) continuing `state`; mask (B, T) marks the real steps."""
         batch, length, _ = u.shape
+        if length == 0:
+            return self.out_proj.weight.new_zeros(batch, 0, u.shape[2]), state
         if mask is None:
             lengths = torch.full((batch,), length, dtype=torch.long, device=u.device)
         else:
