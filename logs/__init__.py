@@ -1,0 +1,1 @@
+"""MCAP recording of every episode, the tolerant reader, episodes -> training arrays and datasets, LeRobot export."""

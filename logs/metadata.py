@@ -1,0 +1,68 @@
+"""Episode metadata written into every log: what ran (task, robot, config) and with which software."""
+
+from __future__ import annotations
+
+import datetime
+import importlib.metadata
+import platform
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+from stack.settings import require
+
+_PACKAGES = ("nova-stack", "numpy", "mujoco", "pin", "ruckig", "mink", "torch", "mcap", "protobuf",
+             "foxglove-schemas-protobuf", "opencv-python-headless")
+
+
+@dataclass(frozen=True)
+class EpisodeInfo:
+    """Written as the `episode` metadata record; `config_json` also as the `config.json` attachment."""
+
+    robot: str  # which driver: sim, nova, ...
+    arm: str  # nova5 or nova2
+    servo_rate_hz: float
+    task: str = "scripted_motion"
+    instruction: str = ""
+    action_rate_hz: float = 20.0
+    cameras: tuple[str, ...] = ()
+    config_json: str = "{}"
+    replay_of: str = ""  # the log this run replays, if any
+
+    def __post_init__(self):
+        require(self.servo_rate_hz > 0, "episode.servo_rate_hz", f"must be > 0, got {self.servo_rate_hz}", "use 125")
+        require(self.action_rate_hz >= 0, "episode.action_rate_hz", f"must be >= 0, got {self.action_rate_hz}",
+                "use 20")
+
+    def as_metadata(self) -> dict[str, str]:
+        now = datetime.datetime.now(datetime.timezone.utc)
+        return {
+            "robot": self.robot, "arm": self.arm, "task": self.task, "instruction": self.instruction,
+            "servo_rate_hz": repr(float(self.servo_rate_hz)), "action_rate_hz": repr(float(self.action_rate_hz)),
+            "cameras": ",".join(self.cameras), "replay_of": self.replay_of,
+            "started_utc": now.isoformat(timespec="milliseconds"),
+        }
+
+
+def utc_stamp() -> str:
+    """A file-name-safe UTC timestamp, e.g. 20250101T120000.123Z."""
+    now = datetime.datetime.now(datetime.timezone.utc)
+    return now.strftime("%Y%m%dT%H%M%S.") + f"{now.microsecond // 1000:03d}Z"
+
+
+def software_versions() -> dict[str, str]:
+    versions = {"python": platform.python_version(), "platform": platform.platform()}
+    for package in _PACKAGES:
+        try:
+            versions[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            versions[package] = "not installed"
+    root = Path(__file__).resolve().parents[1]
+    if (root / ".git").exists():
+        try:
+            commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                    timeout=5)
+            versions["git_commit"] = commit.stdout.strip() or "unknown"
+        except (OSError, subprocess.SubprocessError):
+            versions["git_commit"] = "unknown"
+    return versions

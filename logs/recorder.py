@@ -1,0 +1,301 @@
+"""The episode recorder: every servo tick, action step, camera frame and event into one MCAP file.
+
+The servo thread only appends to a bounded queue (a deque, never a lock wait): `on_tick`, `on_frames`,
+`record_chunk`, `record_executed` and `log_event` take about a microsecond and never block; when the queue is full
+the item is dropped and counted. A writer thread encodes (protobuf, JSON, JPEG) and writes, and closes a chunk and
+flushes it to the operating system at least every `flush_period_s`, so a process killed with SIGKILL loses at most
+that much plus what was still queued; `logs.reader` recovers every complete chunk of such a file.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal, Protocol
+
+import numpy as np
+import pinocchio as pin
+from mcap.writer import CompressionType, Writer
+
+from logs import encode, schemas
+from logs.metadata import EpisodeInfo, software_versions
+from stack.description import ArmSpec
+from stack.errors import StackError
+from stack.kinematics.model import ArmModel
+from stack.loop import TickRecord
+from stack.settings import require
+
+
+class RecordingError(StackError, RuntimeError):
+    """The log could not be written (disk full, bad path); the episode itself was not affected."""
+
+
+@dataclass(frozen=True)
+class LogConfig:
+    enabled: bool = True  # record every main-job episode
+    dir: str = "runs"  # logs go to <dir>/<UTC time>_<robot>/episode.mcap
+    queue_size: int = 8192  # items waiting for the writer before new ones are dropped (and counted)
+    flush_period_s: float = 0.25  # a chunk is closed and flushed at least this often: the most a crash can lose
+    jpeg_quality: int = 90
+    transforms_rate_hz: float = 25.0  # link poses for Foxglove's 3D panel; 0 turns them off
+    action_rate_hz: float = 20.0  # derive the executed action per action step from the ticks; 0 when an executor taps
+    compression: Literal["zstd", "lz4", "none"] = "zstd"
+
+    def __post_init__(self):
+        require(self.dir != "", "log.dir", "must not be empty", "use e.g. 'runs'")
+        require(16 <= self.queue_size <= 1_000_000, "log.queue_size", f"must be in [16, 1e6], got {self.queue_size}",
+                "use 8192")
+        require(0.01 <= self.flush_period_s <= 1.0, "log.flush_period_s",
+                f"must be in [0.01, 1] s (a crash loses at most this much), got {self.flush_period_s}", "use 0.25")
+        require(1 <= self.jpeg_quality <= 100, "log.jpeg_quality", f"must be in [1, 100], got {self.jpeg_quality}",
+                "use 90")
+        require(0 <= self.transforms_rate_hz <= 1000, "log.transforms_rate_hz",
+                f"must be in [0, 1000] Hz, got {self.transforms_rate_hz}", "use 25, or 0 for none")
+        require(0 <= self.action_rate_hz <= 1000, "log.action_rate_hz",
+                f"must be in [0, 1000] Hz, got {self.action_rate_hz}", "use 20, or 0 when an executor records")
+
+
+class SafetyView(Protocol):
+    """What the recorder reads from the supervisor each tick (duck-typed: logs never import safety)."""
+
+    state: object  # an enum whose .value names the state
+    events: list  # items with .tick, .kind, .reason
+
+
+@dataclass
+class RecordingStats:
+    path: Path
+    messages: dict[str, int] = field(default_factory=dict)
+    dropped: int = 0
+    error: str | None = None
+
+    @property
+    def total(self) -> int:
+        return sum(self.messages.values())
+
+
+class _Output:
+    """The log file as the MCAP writer sees it: position counted, not asked of the OS, so pipes work too."""
+
+    def __init__(self, file):
+        self.file, self.position = file, 0
+
+    def write(self, data: bytes) -> int:
+        self.position += len(data)
+        return self.file.write(data)
+
+    def tell(self) -> int:
+        return self.position
+
+    def flush(self) -> None:
+        self.file.flush()
+
+
+_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+
+
+class Recorder:
+    """TickObserver + frame sink + chunk/executed/event inputs, writing `path`. Use as a context manager."""
+
+    def __init__(self, path: Path | str, arm: ArmSpec, info: EpisodeInfo, config: LogConfig = LogConfig(),
+                 safety: SafetyView | None = None):
+        self.path, self.arm, self.info, self.config, self.safety = Path(path), arm, info, config, safety
+        self.stats = RecordingStats(self.path)
+        self._queue: collections.deque = collections.deque()
+        self._capacity = config.queue_size
+        self._events_seen = 0
+        self._open = False
+        self._wake = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._channels: dict[str, int] = {}
+        self._schema_ids: dict[str, int] = {}
+
+    # --- servo-thread side: enqueue only -----------------------------------------------------------------------
+    def _put(self, item: tuple) -> None:
+        if not self._open or len(self._queue) >= self._capacity:
+            self.stats.dropped += 1
+            return
+        self._queue.append(item)
+
+    def on_tick(self, record: TickRecord) -> None:
+        safety = None
+        if self.safety is not None:
+            safety = self.safety.state.value
+            events = self.safety.events
+            while self._events_seen < len(events):
+                event = events[self._events_seen]
+                self._events_seen += 1
+                level = "info" if event.kind in ("reset", "clamped") else "error"
+                self._put(("log", time.time_ns(), record.state.stamp_ns, level,
+                           f"tick {event.tick}: {event.kind}: {event.reason}", "safety"))
+        self._put(("tick", time.time_ns(), record, np.array(record.proposal.target, dtype=float), safety))
+
+    def on_frames(self, stamp_ns: int, frames: dict[str, np.ndarray]) -> None:
+        """FrameSink (sim.cameras): frames are kept by reference until written, so pass arrays you won't reuse."""
+        self._put(("frames", time.time_ns(), stamp_ns, frames))
+
+    def record_chunk(self, stamp_ns: int, chunk: np.ndarray, step: int = -1) -> None:
+        """A policy chunk (H, 7) answering the observation at `stamp_ns` (loop clock), starting at action `step`."""
+        self._put(("chunk", time.time_ns(), stamp_ns, step, np.array(chunk, dtype=float)))
+
+    def record_executed(self, stamp_ns: int, action: np.ndarray, step: int, valid: bool = True) -> None:
+        """The action really executed at action `step` (the approved target sent), stamped at the step's start."""
+        self._put(("executed", time.time_ns(), stamp_ns, step, np.array(action, dtype=float), bool(valid)))
+
+    def log_event(self, stamp_ns: int, level: str, text: str, source: str = "stack") -> None:
+        """A line on the /log topic (level: debug, info, warning, error, fatal)."""
+        if level not in encode.LEVELS:
+            raise ValueError(f"log level {level!r} is not one of {sorted(encode.LEVELS)}")
+        self._put(("log", time.time_ns(), stamp_ns, level, text, source))
+
+    # --- lifecycle ---------------------------------------------------------------------------------------------
+    def start(self) -> "Recorder":
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(self.path, "wb")
+        except OSError as err:
+            raise RecordingError(f"cannot create the log {self.path}: {err}; pass a writable --log-dir") from None
+        self._writer = Writer(_Output(self._file), chunk_size=4 * 1024 * 1024, compression=_COMPRESSION[self.config.compression])
+        self._writer.start(profile=schemas.PROFILE, library="nova-stack logs")
+        for topic, spec in schemas.topic_schemas().items():
+            self._channel(topic, spec)
+        self._writer.add_metadata("episode", self.info.as_metadata())
+        self._writer.add_metadata("versions", software_versions())
+        self._writer.add_attachment(time.time_ns(), time.time_ns(), "config.json", "application/json",
+                                    self.info.config_json.encode())
+        self._writer.flush()
+        self._model = ArmModel(self.arm) if self.config.transforms_rate_hz > 0 else None
+        kinds = (pin.FrameType.BODY, pin.FrameType.OP_FRAME)  # links, and the flange, tcp and camera sites
+        bodies = [(i, f.name) for i, f in enumerate(self._model.model.frames) if f.type in kinds] \
+            if self._model else []
+        self._frame_ids = [i for i, _ in bodies]
+        self._frames = [name for _, name in bodies]
+        self._next_tf_t = 0.0
+        self._step = None  # (index, start stamp, last approved target) of the action step being derived
+        self._open = True
+        self._thread = threading.Thread(target=self._write_loop, name=f"recorder:{self.path.name}", daemon=True)
+        self._thread.start()
+        return self
+
+    def close(self, outcome: dict | None = None) -> RecordingStats:
+        """Drain the queue, write the outcome metadata and the MCAP summary; safe to call twice."""
+        if not self._open:
+            return self.stats
+        self._open = False
+        self._wake.set()
+        self._thread.join()
+        try:
+            if self._step is not None:
+                self._emit_step(time.time_ns())
+            summary = {"dropped": str(self.stats.dropped), "messages": str(self.stats.total)}
+            summary.update({k: str(v) for k, v in (outcome or {}).items()})
+            self._writer.add_metadata("outcome", summary)
+            self._writer.finish()
+        except Exception as err:  # noqa: BLE001 - a broken log must not hide the episode's own result
+            self.stats.error = self.stats.error or f"{type(err).__name__}: {err}"
+        finally:
+            self._file.close()
+        return self.stats
+
+    def __enter__(self) -> "Recorder":
+        return self.start()
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close({"error": f"{exc_type.__name__}: {exc}"} if exc_type else None)
+
+    # --- writer thread -----------------------------------------------------------------------------------------
+    def _write_loop(self) -> None:
+        last_flush = time.monotonic()
+        while True:
+            while self._queue:
+                item = self._queue.popleft()
+                if self.stats.error is None:
+                    try:
+                        self._write(item)
+                    except Exception as err:  # noqa: BLE001 - stop writing, keep the servo loop running
+                        self.stats.error = f"{type(err).__name__}: {err}"
+            if self.stats.error is None and time.monotonic() - last_flush >= self.config.flush_period_s:
+                try:
+                    self._writer.flush()
+                except Exception as err:  # noqa: BLE001
+                    self.stats.error = f"{type(err).__name__}: {err}"
+                last_flush = time.monotonic()
+            if not self._open and not self._queue:
+                return
+            self._wake.wait(min(0.01, self.config.flush_period_s / 2))
+
+    def _channel(self, topic: str, spec: schemas.SchemaSpec) -> int:
+        if topic not in self._channels:
+            if spec.name not in self._schema_ids:
+                self._schema_ids[spec.name] = self._writer.register_schema(spec.name, spec.encoding, spec.data)
+            self._channels[topic] = self._writer.register_channel(topic, spec.message_encoding,
+                                                                  self._schema_ids[spec.name])
+        return self._channels[topic]
+
+    def _add(self, topic: str, wall_ns: int, stamp_ns: int, data: bytes) -> None:
+        self._writer.add_message(self._channels[topic], log_time=wall_ns, data=data, publish_time=int(stamp_ns))
+        self.stats.messages[topic] = self.stats.messages.get(topic, 0) + 1
+
+    def _write(self, item: tuple) -> None:
+        kind, wall_ns = item[0], item[1]
+        if kind == "tick":
+            self._write_tick(wall_ns, item[2], item[3], item[4])
+        elif kind == "frames":
+            stamp, frames = item[2], item[3]
+            for camera, image in frames.items():
+                topic = schemas.camera_topic(camera)
+                self._channel(topic, schemas.image_schema())
+                data = encode.jpeg(image, self.config.jpeg_quality)
+                self._add(topic, wall_ns, stamp, encode.compressed_image(stamp, self.arm.camera_frame(camera), data))
+        elif kind == "chunk":
+            stamp, step, chunk = item[2], item[3], item[4]
+            self._add(schemas.CHUNK, wall_ns, stamp,
+                      encode.as_json({"stamp_ns": int(stamp), "step": int(step), "actions": chunk.tolist()}))
+        elif kind == "executed":
+            stamp, step, action, valid = item[2], item[3], item[4], item[5]
+            self._add(schemas.EXECUTED, wall_ns, stamp, encode.as_json(
+                {"stamp_ns": int(stamp), "step": int(step), "action": action.tolist(), "valid": valid}))
+        elif kind == "log":
+            stamp, level, text, source = item[2], item[3], item[4], item[5]
+            self._add(schemas.LOG, wall_ns, stamp, encode.log(stamp, level, text, source))
+
+    def _write_tick(self, wall_ns: int, record: TickRecord, proposed: np.ndarray, safety: str | None) -> None:
+        state, approved, names = record.state, record.approved, self.arm.joint_names
+        stamp = state.stamp_ns
+        self._add(schemas.JOINT_STATES, wall_ns, stamp, encode.joint_states(stamp, names, state.q, state.gripper,
+                                                                             state.dq))
+        self._add(schemas.APPROVED, wall_ns, stamp, encode.joint_states(stamp, names, approved.q, approved.gripper))
+        self._add(schemas.PROPOSED, wall_ns, stamp, encode.joint_states(stamp, names, proposed[:6], proposed[6]))
+        self._add(schemas.SERVO, wall_ns, stamp, encode.as_json({
+            "tick": record.tick, "t": record.t, "stamp_ns": int(stamp), "seq": int(state.seq),
+            "mode": state.mode.value, "collision": bool(state.collision), "safety": safety,
+            "stale": bool(record.proposal.stale)}))
+        if self._model is not None and record.t + 1e-9 >= self._next_tf_t:
+            self._next_tf_t = record.t + 1.0 / self.config.transforms_rate_hz
+            self._model.update(state.q, state.gripper)
+            poses = []
+            for name, fid in zip(self._frames, self._frame_ids):
+                placement = self._model.data.oMf[fid]
+                poses.append((name, placement.translation, pin.Quaternion(placement.rotation).coeffs()))
+            self._add(schemas.TRANSFORMS, wall_ns, stamp, encode.transforms(stamp, "world", poses))
+        if self.config.action_rate_hz > 0:
+            self._derive_step(wall_ns, record)
+
+    def _derive_step(self, wall_ns: int, record: TickRecord) -> None:
+        """Action step k covers loop time [k/rate, (k+1)/rate): its executed action is the approved target of its
+        last tick, stamped at its first tick (the observation time)."""
+        step = int(np.floor(record.t * self.config.action_rate_hz + 1e-6))
+        if self._step is not None and step != self._step[0]:
+            self._emit_step(wall_ns)
+        if self._step is None:
+            self._step = [step, record.state.stamp_ns, None]
+        self._step[2] = np.append(record.approved.q, record.approved.gripper)
+
+    def _emit_step(self, wall_ns: int) -> None:
+        step, stamp, action = self._step
+        self._step = None
+        self._add(schemas.EXECUTED, wall_ns, stamp, encode.as_json(
+            {"stamp_ns": int(stamp), "step": step, "action": action.tolist(), "valid": True}))
