@@ -50,6 +50,15 @@ def utc_stamp() -> str:
     return now.strftime("%Y%m%dT%H%M%S.") + f"{now.microsecond // 1000:03d}Z"
 
 
+def new_log_path(directory: Path | str, robot: str) -> Path:
+    """<directory>/<UTC time>_<robot>/episode.mcap, never one that exists already."""
+    base = Path(directory) / f"{utc_stamp()}_{robot}"
+    folder, n = base, 1
+    while folder.exists():
+        folder, n = base.with_name(f"{base.name}-{n}"), n + 1
+    return folder / "episode.mcap"
+
+
 def software_versions() -> dict[str, str]:
     versions = {"python": platform.python_version(), "platform": platform.platform()}
     for package in _PACKAGES:

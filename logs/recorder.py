@@ -113,6 +113,10 @@ class Recorder:
         self._channels: dict[str, int] = {}
         self._schema_ids: dict[str, int] = {}
 
+    def watch_safety(self, safety: SafetyView) -> None:
+        """Log this supervisor's state every tick and its events as they happen (set before the loop runs)."""
+        self.safety, self._events_seen = safety, 0
+
     # --- servo-thread side: enqueue only -----------------------------------------------------------------------
     def _put(self, item: tuple) -> None:
         if not self._open or len(self._queue) >= self._capacity:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from logs.recorder import LogConfig
 from safety.supervisor import SafetyConfig
 from sim.twin import TwinConfig
 from stack.settings import require
@@ -44,6 +45,7 @@ class RunConfig:
     twin: TwinConfig = field(default_factory=TwinConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     cameras: CameraConfig = field(default_factory=CameraConfig)
+    log: LogConfig = field(default_factory=LogConfig)  # the MCAP episode log (logs/recorder.py)
 
     def __post_init__(self):
         steps = 1.0 / (self.loop.servo_rate_hz * self.twin.physics_dt)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,6 +16,8 @@ from pathlib import Path
 import numpy as np
 
 from drivers.base import Driver
+from logs.metadata import EpisodeInfo, new_log_path
+from logs.recorder import Recorder, RecordingStats
 from safety.supervisor import SafetySupervisor
 from stack.config import RunConfig
 from stack.description import ARM_NAMES, arm_spec
@@ -31,6 +34,7 @@ class EpisodeResult:
     camera_frames: int
     camera_render_s: float
     tracking_error_rad: float  # |measured - last approved| at the end, max over joints
+    log: RecordingStats | None = None  # the episode's MCAP log, unless --no-log
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,6 +51,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-cameras", action="store_true", help="do not render the head and wrist cameras")
     parser.add_argument("--camera-rate", type=float, metavar="HZ", help="camera frame rate (default 10 Hz)")
     parser.add_argument("--seed", type=int, help="random seed (default 0)")
+    parser.add_argument("--log-dir", type=Path, metavar="DIR",
+                        help="where episode logs go: DIR/<UTC time>_<robot>/episode.mcap (default runs)")
+    parser.add_argument("--no-log", action="store_true", help="do not record the episode to an MCAP log")
     parser.add_argument("--quiet", action="store_true", help="print only the one-line result")
     return parser
 
@@ -63,6 +70,8 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     data.update(top)
     data["loop"].update(loop)
     data["cameras"].update(cameras)
+    data["log"].update({k: v for k, v in {"dir": str(args.log_dir) if args.log_dir else None,
+                                          "enabled": False if args.no_log else None}.items() if v is not None})
     return from_dict(RunConfig, data)
 
 
@@ -78,18 +87,30 @@ def run_episode(config: RunConfig) -> EpisodeResult:
     period = 1.0 / config.loop.servo_rate_hz
     driver: Driver = TwinDriver(twin)
     observers = []
+    recorder = None
+    if config.log.enabled:
+        info = EpisodeInfo(config.robot, config.arm, config.loop.servo_rate_hz,
+                           action_rate_hz=config.log.action_rate_hz, cameras=arm.cameras if config.cameras.enabled else (),
+                           config_json=json.dumps(dataclasses.asdict(config), default=str))
+        recorder = Recorder(new_log_path(config.log.dir, config.robot), arm, info, config.log)
     cameras = None
     if config.cameras.enabled:
         from sim.render import CameraRig
 
         rig = CameraRig(twin.model, arm.cameras, config.cameras.width, config.cameras.height)
-        cameras = TwinCameras(twin, rig, round(config.loop.servo_rate_hz / config.cameras.rate_hz))
+        sinks = (recorder.on_frames,) if recorder else ()
+        cameras = TwinCameras(twin, rig, round(config.loop.servo_rate_hz / config.cameras.rate_hz), sinks)
         observers.append(cameras)
+    report = None
     try:
+        if recorder is not None:
+            observers.append(recorder.start())
         with driver:
             driver.enable()
             supervisor = SafetySupervisor(arm, driver, period, config.safety)
             supervisor.start(driver.read_state())
+            if recorder is not None:
+                recorder.watch_safety(supervisor)
             source = ScriptedMotion(arm, demo_waypoints(arm))
             loop = ControlLoop(driver, supervisor, source, TwinClock(twin), config.loop.servo_rate_hz, tuple(observers))
             report = loop.run(max_ticks=round(config.loop.max_duration_s * config.loop.servo_rate_hz))
@@ -98,6 +119,12 @@ def run_episode(config: RunConfig) -> EpisodeResult:
     finally:
         if cameras is not None:
             cameras.rig.close()
+        log = None
+        if recorder is not None:
+            failure = sys.exc_info()[1]  # the error propagating through this finally, if any
+            outcome = {"finished": report.finished, "ticks": report.ticks, "safety_state": supervisor.state.value} \
+                if report else {"error": f"{type(failure).__name__}: {failure}"}
+            log = recorder.close(outcome)
     error = float(np.max(np.abs(report.final_state.q - supervisor.last_approved.q)))
     return EpisodeResult(
         report=report,
@@ -105,6 +132,7 @@ def run_episode(config: RunConfig) -> EpisodeResult:
         camera_frames=cameras.frames if cameras else 0,
         camera_render_s=cameras.render_s if cameras else 0.0,
         tracking_error_rad=error,
+        log=log,
     )
 
 
@@ -123,6 +151,9 @@ def summarize(config: RunConfig, result: EpisodeResult) -> str:
     if result.camera_frames:
         fps = result.camera_frames / max(result.camera_render_s, 1e-9)
         lines.append(f"cameras: {result.camera_frames} frames rendered ({fps:.0f} frames/s while rendering)")
+    if result.log is not None:
+        problem = f"; LOG ERROR: {result.log.error}" if result.log.error else ""
+        lines.append(f"log: {result.log.path} ({result.log.total} messages, {result.log.dropped} dropped{problem})")
     return "\n".join(lines)
 
 
