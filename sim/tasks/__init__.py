@@ -1,0 +1,28 @@
+"""Tasks on the twin: scenes with objects, seeded resets, subgoal trackers, success checks and tiered scores.
+
+`make_task(name)` gives a `TaskSpec` (R1..R4: the paper's real Nova tasks; T1, T3, T5, T6, T7: LIBERO-Mem-style
+repetition and rearrangement tasks). See docs/tasks.md.
+"""
+
+from __future__ import annotations
+
+import difflib
+
+from sim.tasks.catalog import TASKS
+from sim.tasks.task import TaskEpisode, TaskSpec
+from stack.errors import ConfigError
+
+TASK_NAMES = tuple(TASKS)
+
+
+def make_task(name: str) -> TaskSpec:
+    """The task called `name`; a typo gets a "did you mean" and the list of tasks."""
+    if name not in TASKS:
+        same_case = [n for n in TASK_NAMES if n.lower() == name.lower()]
+        close = same_case or difflib.get_close_matches(name, TASK_NAMES, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        raise ConfigError("task", f"unknown task {name!r}", f"{hint}choose one of {list(TASK_NAMES)}")
+    return TASKS[name]
+
+
+__all__ = ["TASK_NAMES", "TaskEpisode", "TaskSpec", "make_task"]
