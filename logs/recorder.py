@@ -149,6 +149,10 @@ class Recorder:
         """The action really executed at action `step` (the approved target sent), stamped at the step's start."""
         self._put(("executed", time.time_ns(), stamp_ns, step, np.array(action, dtype=float), bool(valid)))
 
+    def record_objects(self, stamp_ns: int, values: np.ndarray) -> None:
+        """Flat object poses (the low-dimensional observation) at `stamp_ns`, e.g. from a sim task."""
+        self._put(("objects", time.time_ns(), stamp_ns, np.array(values, dtype=float).ravel()))
+
     def log_event(self, stamp_ns: int, level: str, text: str, source: str = "stack") -> None:
         """A line on the /log topic (level: debug, info, warning, error, fatal)."""
         if level not in encode.LEVELS:
@@ -262,6 +266,9 @@ class Recorder:
             stamp, step, action, valid = item[2], item[3], item[4], item[5]
             self._add(schemas.EXECUTED, wall_ns, stamp, encode.as_json(
                 {"stamp_ns": int(stamp), "step": int(step), "action": action.tolist(), "valid": valid}))
+        elif kind == "objects":
+            stamp, values = item[2], item[3]
+            self._add(schemas.OBJECTS, wall_ns, stamp, encode.as_json({"stamp_ns": int(stamp), "values": values.tolist()}))
         elif kind == "log":
             stamp, level, text, source = item[2], item[3], item[4], item[5]
             self._add(schemas.LOG, wall_ns, stamp, encode.log(stamp, level, text, source))

@@ -26,6 +26,7 @@ TRANSFORMS = "/tf"  # base -> link poses (forward kinematics), for Foxglove's 3D
 CHUNK = "/action/chunk"  # each policy chunk (H x 7) when it is produced
 EXECUTED = "/action/executed"  # per action step, the action really executed (post-safety)
 LOG = "/log"  # safety transitions and stack events
+OBJECTS = "/sim/objects"  # flat object poses (the low-dimensional observation), when a task records them
 
 
 def camera_topic(camera: str) -> str:
@@ -80,6 +81,16 @@ EXECUTED_SCHEMA = {
 }
 
 
+OBJECTS_SCHEMA = {
+    "title": "nova.ObjectPoses",
+    "type": "object",
+    "properties": {
+        "stamp_ns": {"type": "integer"},
+        "values": {**_NUMBERS, "description": "flat object poses, e.g. k objects x (x, y, z, qx, qy, qz, qw)"},
+    },
+}
+
+
 @dataclass(frozen=True)
 class SchemaSpec:
     name: str
@@ -121,6 +132,7 @@ def topic_schemas() -> dict[str, SchemaSpec]:
         CHUNK: json_spec(CHUNK_SCHEMA),
         EXECUTED: json_spec(EXECUTED_SCHEMA),
         LOG: protobuf_spec(Log),
+        OBJECTS: json_spec(OBJECTS_SCHEMA),
     }
 
 

@@ -40,7 +40,7 @@ class Keeper:
 
 
 def record_episode(path, ticks=150, arm_name="nova5", cameras=False, config=LogConfig(), source=None,
-                   camera_every=12, size=(64, 48)):
+                   camera_every=12, size=(64, 48), hooks=None):
     """Run `ticks` servo ticks of a real twin episode, recorded to `path`; returns (stats, TickRecords, frames)."""
     arm = arm_spec(arm_name)
     twin = Twin(arm)
@@ -65,6 +65,8 @@ def record_episode(path, ticks=150, arm_name="nova5", cameras=False, config=LogC
         observers.append(TwinCameras(twin, rig, camera_every, sinks=(recorder.on_frames,
                                                                     lambda s, f: frames.append((s, f)))))
     observers.append(recorder)
+    if hooks is not None:
+        observers.extend(hooks(recorder))  # more observers that feed the recorder (chunks, object poses)
     report = None
     try:
         loop = ControlLoop(driver, supervisor, source or Sway(arm, ticks), TwinClock(twin), 125.0, tuple(observers))
@@ -76,7 +78,7 @@ def record_episode(path, ticks=150, arm_name="nova5", cameras=False, config=LogC
     return stats, keeper.records, frames
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def record():
     """`record_episode` for tests that need their own episode."""
     return record_episode
