@@ -1,0 +1,188 @@
+"""`python -m stack.replay LOG --robot sim|nova`: stream a log's approved targets through safety to a driver again.
+
+The replay runs at the recorded servo rate, through a fresh SafetySupervisor (nothing reaches a driver any other
+way), is itself recorded, and its measured joints are compared tick by tick with the original's: per-joint RMS and
+max error, a PNG plot, and exit status 1 when the error is beyond `--tolerance`. On the twin the arm starts exactly
+where the original did; on hardware it first moves there slowly (a lead-in, neither compared nor recorded).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drivers.base import Driver, RobotState
+from logs.compare import Comparison, compare
+from logs.episode import Episode, load_episode
+from logs.metadata import EpisodeInfo, new_log_path
+from logs.plot import plot_trajectories
+from logs.recorder import LogConfig, Recorder
+from safety.supervisor import SafetyConfig, SafetySupervisor
+from stack.clock import WallClock
+from stack.description import ARM_NAMES, ArmSpec, arm_spec
+from stack.errors import ConfigError, StackError
+from stack.loop import ControlLoop
+from stack.motion import ScriptedMotion, Waypoint
+from stack.proposal import Proposal
+
+ROBOTS = ("sim", "nova")
+LEAD_IN_TOLERANCE = 1e-3  # rad: closer than this to the first target, no lead-in move is needed
+
+
+class ReplaySource:
+    """TargetSource: the recorded approved targets, one per tick, then the end of the episode."""
+
+    def __init__(self, targets: np.ndarray):
+        self.targets = targets
+
+    def next_target(self, state: RobotState, tick: int, t: float) -> Proposal | None:
+        if tick >= len(self.targets):
+            return None
+        return Proposal(self.targets[tick], lookahead=self.targets[tick + 1: tick + 26])
+
+
+class Keeper:
+    def __init__(self):
+        self.q: list[np.ndarray] = []
+
+    def on_tick(self, record) -> None:
+        self.q.append(np.append(record.state.q, record.state.gripper))
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    comparison: Comparison
+    log: Path
+    plot: Path
+    finished: bool
+    safety_state: str
+    safety_events: int
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m stack.replay",
+        description="Replay a log's approved joint targets through the safety supervisor on a driver, record the "
+        "replay, and compare its measured trajectory with the original's (exit 1 beyond the tolerance).")
+    parser.add_argument("log", type=Path, help="the .mcap log to replay (a finished or a crash-recovered one)")
+    parser.add_argument("--robot", choices=ROBOTS, default="sim",
+                        help="sim = the MuJoCo twin (default); nova = a Nova or its emulator over TCP")
+    parser.add_argument("--arm", choices=ARM_NAMES, help="arm model (default: the one in the log)")
+    parser.add_argument("--host", default="127.0.0.1", help="--robot nova: the controller's address")
+    parser.add_argument("--dashboard-port", type=int, default=29999, help="--robot nova: dashboard port")
+    parser.add_argument("--feedback-port", type=int, default=30004, help="--robot nova: feedback port")
+    parser.add_argument("--tolerance", type=float, default=0.01, metavar="RAD",
+                        help="largest joint error allowed, rad (default 0.01)")
+    parser.add_argument("--gripper-tolerance", type=float, default=0.05, help="largest gripper error (default 0.05)")
+    parser.add_argument("--speed-scale", type=float, default=1.0,
+                        help="the supervisor's speed scale for the replay, (0, 1] (default 1)")
+    parser.add_argument("--log-dir", type=Path, default=Path("runs"),
+                        help="where the replay's own log goes: DIR/<UTC time>_replay-<robot>/ (default runs)")
+    parser.add_argument("--plot", type=Path, help="the PNG plot's path (default: replay.png beside the new log)")
+    parser.add_argument("--quiet", action="store_true", help="print only the one-line result")
+    return parser
+
+
+def _driver(args: argparse.Namespace, arm: ArmSpec, first: np.ndarray):
+    """The driver and the loop's clock for `--robot`; the twin starts where the original started."""
+    if args.robot == "sim":
+        from sim.clock import TwinClock
+        from sim.twin import Twin
+        from sim.twin_driver import TwinDriver
+
+        twin = Twin(arm)
+        twin.reset(first[:6], float(first[6]))
+        return TwinDriver(twin), TwinClock(twin)
+    try:
+        from drivers.dobot.config import NovaConfig
+        from drivers.dobot.driver import NovaDriver
+    except ImportError as err:
+        raise ConfigError("--robot", f"nova is not available in this checkout ({err})",
+                          "use --robot sim, or install drivers/dobot") from None
+    config = NovaConfig(host=args.host, dashboard_port=args.dashboard_port, feedback_port=args.feedback_port)
+    return NovaDriver(arm, config), WallClock()
+
+
+def replay(args: argparse.Namespace) -> ReplayResult:
+    episode = load_episode(args.log)
+    if len(episode.ticks) == 0:
+        raise ConfigError(str(args.log), "the log holds no servo ticks", "replay a log recorded by the stack")
+    arm = arm_spec(args.arm or episode.info("arm", "nova5"))
+    rate = episode.servo_rate_hz
+    safety = SafetyConfig(speed_scale=args.speed_scale) if args.speed_scale != 1.0 else SafetyConfig()
+    driver, clock = _driver(args, arm, episode.ticks.q[0])
+    path = new_log_path(args.log_dir, f"replay-{args.robot}")
+    info = EpisodeInfo(args.robot, arm.name, rate, task=episode.task, instruction=episode.instruction,
+                       action_rate_hz=episode.action_rate_hz, replay_of=str(args.log))
+    recorder = Recorder(path, arm, info, LogConfig(action_rate_hz=episode.action_rate_hz))
+    keeper = Keeper()
+    report = None
+    with driver:
+        driver.enable()
+        supervisor = SafetySupervisor(arm, driver, 1.0 / rate, safety)
+        supervisor.start(driver.read_state())
+        _lead_in(driver, supervisor, clock, arm, episode, rate)
+        recorder.watch_safety(supervisor)
+        try:
+            recorder.start()
+            loop = ControlLoop(driver, supervisor, ReplaySource(episode.ticks.approved), clock, rate,
+                               (keeper, recorder))
+            report = loop.run(max_ticks=len(episode.ticks))
+            driver.stop()
+            driver.disable()
+        finally:
+            failure = sys.exc_info()[1]
+            recorder.close({"finished": report.finished, "ticks": report.ticks, "safety_state": supervisor.state.value}
+                           if report else {"error": f"{type(failure).__name__}: {failure}"})
+    names = tuple(arm.joint_names) + ("gripper",)
+    comparison = compare(episode.ticks.q, np.array(keeper.q).reshape(-1, 7), names)
+    plot = plot_trajectories(args.plot or path.with_name("replay.png"), episode.ticks.q,
+                             np.array(keeper.q).reshape(-1, 7), rate, names, f"replay of {args.log} on {args.robot}")
+    return ReplayResult(comparison, path, plot, report.finished, supervisor.state.value, len(supervisor.events))
+
+
+def _lead_in(driver: Driver, supervisor: SafetySupervisor, clock, arm: ArmSpec, episode: Episode, rate: float):
+    """Move slowly to the original's first target unless the arm is already there (always so on the twin)."""
+    start = episode.ticks.approved[0]
+    state = driver.read_state()
+    if np.abs(state.q - start[:6]).max() <= LEAD_IN_TOLERANCE and abs(state.gripper - start[6]) < 0.05:
+        return
+    motion = ScriptedMotion(arm, [Waypoint(tuple(start[:6]), float(start[6]), pause_s=0.5)], limit_fraction=0.25)
+    report = ControlLoop(driver, supervisor, motion, clock, rate).run(max_ticks=round(120 * rate))
+    if not report.finished:
+        raise StackError(f"the lead-in move to the log's first pose did not finish (safety: {supervisor.state.value})")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        if not 0 < args.speed_scale <= 1:
+            raise ConfigError("--speed-scale", f"must be in (0, 1], got {args.speed_scale}", "use 1.0")
+        if args.tolerance < 0 or args.gripper_tolerance < 0:
+            raise ConfigError("--tolerance", "tolerances must be >= 0", "use e.g. --tolerance 0.01")
+        result = replay(args)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except StackError as err:
+        print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
+        return 1
+    c = result.comparison
+    ok = c.within(args.tolerance, args.gripper_tolerance)
+    verdict = "within" if ok else "BEYOND"
+    head = (f"replay on {args.robot}: max joint error {np.degrees(c.joint_max):.4f} deg ({c.joint_max:.2e} rad), "
+            f"{verdict} tolerance {args.tolerance} rad; {c.ticks} ticks")
+    if args.quiet:
+        print(head)
+    else:
+        print("\n".join([head, c.describe(), f"safety: {result.safety_state}, {result.safety_events} events",
+                         f"log: {result.log}", f"plot: {result.plot}"]))
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
