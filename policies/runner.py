@@ -109,15 +109,15 @@ class PolicyRunner:
         if not self._awaiting_feed:
             raise ProtocolError("feed_executed() without an outstanding chunk: call act() first (once per block)")
         s = self.exec_steps
-        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (s,):
-            got = f"{mask.dtype} {mask.shape}" if isinstance(mask, np.ndarray) else type(mask).__name__
-            raise ObservationError(f"feed_executed mask must be a bool array of shape ({s},), got {got}")
         if not isinstance(block, np.ndarray) or block.dtype.kind != "f" or block.shape != (s, ACTION_DIM):
             got = f"{block.dtype} {block.shape}" if isinstance(block, np.ndarray) else type(block).__name__
             raise ObservationError(
                 f"feed_executed block must be a float array of shape ({s}, {ACTION_DIM}) (pad a short block and "
                 f"mask the padding), got {got}"
             )
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (s,):
+            got = f"{mask.dtype} {mask.shape}" if isinstance(mask, np.ndarray) else type(mask).__name__
+            raise ObservationError(f"feed_executed mask must be a bool array of shape ({s},), got {got}")
         if not np.all(np.isfinite(block[mask])):
             raise ObservationError("feed_executed block has NaN or inf in a valid (mask True) row")
         if self.uses_memory:

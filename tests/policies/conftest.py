@@ -86,8 +86,13 @@ def trained_toy():
     """The toy aliased task, a base trained on it and an ActMem plug-in trained on top (a few seconds each)."""
     episodes = aliased_dataset(16, seed=0)
     cfg = base_preset("toy", object_dim=OBJECT_DIM)
-    train = TrainConfig(steps=300, batch_size=32, lr=2e-3, warmup=30, episodes_per_batch=6, progress=False)
+    train = TrainConfig(steps=200, batch_size=32, lr=2e-3, warmup=30, progress=False)
+    train_memory = TrainConfig(steps=400, batch_size=32, lr=4e-3, warmup=30, episodes_per_batch=6, progress=False)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
     base, norm, base_losses = train_base(episodes, cfg, train)
-    plugin, plugin_losses = train_plugin(episodes, base, norm, plugin_preset("toy"), train)
+    base_state = {k: v.clone() for k, v in base.state_dict().items()}
+    plugin, plugin_losses = train_plugin(episodes, base, norm, plugin_preset("toy"), train_memory)
+    torch.set_num_threads(threads)
     return {"episodes": episodes, "cfg": cfg, "base": base, "norm": norm, "plugin": plugin,
-            "base_losses": base_losses, "plugin_losses": plugin_losses}
+            "base_losses": base_losses, "plugin_losses": plugin_losses, "base_state_before_plugin": base_state}
