@@ -1,121 +1,365 @@
 """The safety supervisor: every target passes here on its way to a driver, at every servo tick.
 
-It checks the proposal (finite numbers, joint limits with a margin, per-tick step within the velocity limit),
-seals what it approves (`safety.approval`) and sends it. A proposal that cannot be made safe by clamping leads to a
-protective stop: the arm holds the last approved target. Every intervention is kept as an event with its reason.
+Per tick, before the driver: the proposal must be 7 finite numbers; the joint target is shaped to the position
+(with margin), velocity and acceleration limits (safety.limits); then the pose it asks for, the stopping path from
+it (safety.stopping) and a subsample of the source's planned lookahead must clear the workspace box, the table and
+self-collision (safety.envelope). The invariant: every approved target has a checked controlled stop, so when
+anything fails the supervisor stops along a path it has already checked, never by a position jump.
+
+States: normal -> reduced speed (near the cell boundary, or asked) -> protective stop (controlled stop, hold) ->
+e-stop (the controller halts). Leaving a stop takes `reset(tick, acknowledged_by)`, refused while the cause
+persists, and ramps back in from the measured pose. Every transition is a SafetyEvent with its reason.
 """
 
 from __future__ import annotations
 
-import enum
-from dataclasses import dataclass
+import math
 
 import numpy as np
 
-from drivers.base import Driver, RobotState
+from drivers.base import Driver, RobotMode, RobotState
 from safety.approval import ApprovedTarget, seal_target
+from safety.config import SafetyConfig
+from safety.envelope import Envelope
+from safety.events import SafetyEvent, SafetyState
+from safety.limits import MotionLimiter, describe_flags
+from safety.stopping import StopPlan
+from safety.watchdog import FeedbackWatchdog, PolicyWatchdog
 from stack.description import ArmSpec
-from stack.errors import SafetyStop
+from stack.errors import SafetyStop, StackError
 from stack.proposal import Proposal
-from stack.settings import require
 
+__all__ = ["SafetyConfig", "SafetyEvent", "SafetyState", "SafetySupervisor"]
 
-class SafetyState(enum.Enum):
-    NORMAL = "normal"
-    PROTECTIVE_STOP = "protective_stop"  # holding; needs an acknowledged reset
-    ESTOP = "estop"
-
-
-@dataclass(frozen=True)
-class SafetyConfig:
-    position_margin: float = 0.05  # rad kept clear of every joint limit
-    speed_scale: float = 1.0  # fraction of the arm's velocity limit a target may ask for
-
-    def __post_init__(self):
-        require(0 <= self.position_margin < 0.5, "safety.position_margin",
-                f"must be in [0, 0.5) rad, got {self.position_margin}", "use 0.05")
-        require(0 < self.speed_scale <= 1, "safety.speed_scale", f"must be in (0, 1], got {self.speed_scale}",
-                "use 1.0 for full speed, less to slow the arm")
-
-
-@dataclass(frozen=True)
-class SafetyEvent:
-    tick: int
-    kind: str  # "clamped", "protective_stop", "estop", "reset"
-    reason: str
+_LIMIT_TOLERANCE = 1e-6  # rad: stopping-path extrema may touch the margin, not cross it
+_RECOVER_S = 0.25  # clear of the boundary this long before reduced speed ends on its own
 
 
 class SafetySupervisor:
     """Owns the command path to one driver. Call `start` once the driver is enabled, then `command` every tick."""
 
     def __init__(self, arm: ArmSpec, driver: Driver, servo_period: float, config: SafetyConfig = SafetyConfig()):
-        self.arm, self.driver, self.servo_period, self.config = arm, driver, servo_period, config
-        self.q_low = arm.q_min + config.position_margin
-        self.q_high = arm.q_max - config.position_margin
-        self.max_step = arm.v_max * config.speed_scale * servo_period
+        self.arm, self.driver, self.servo_period = arm, driver, servo_period
+        self.config = config = config.for_arm(arm.name)
+        dt = servo_period
+        self.q_low = arm.q_min + config.joints.position_margin
+        self.q_high = arm.q_max - config.joints.position_margin
+        self.v_max = arm.v_max * config.speed_scale  # the hard velocity cap; reduced speed and ramps scale it
+        self.a_max = arm.a_max * config.joints.acceleration_scale
+        stop_a, stop_j = arm.a_max * config.stop.deceleration_scale, arm.j_max * config.stop.deceleration_scale
+        self.limiter = MotionLimiter(self.q_low, self.q_high, self.v_max, self.a_max, stop_a, stop_j, dt)
+        self.envelope = Envelope(arm, config)
+        self._probe = StopPlan(arm.dof, self.v_max, stop_a, stop_j)  # the stop from each candidate, for checking
+        self._stop = StopPlan(arm.dof, self.v_max, stop_a, stop_j)  # the stop being executed
+        self.feedback = FeedbackWatchdog(math.ceil(config.watchdog.feedback_timeout_s / dt))
+        self.policy = PolicyWatchdog(math.ceil(config.watchdog.policy_timeout_s / dt))
         self.state = SafetyState.NORMAL
         self.events: list[SafetyEvent] = []
         self.last_approved: ApprovedTarget | None = None
-        self._q = np.zeros(arm.dof)
+        n = arm.dof
+        self._q, self._v, self._a = np.zeros(n), np.zeros(n), np.zeros(n)  # the commanded motion
+        self._cand, self._cand_v, self._cand_a = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._x = np.zeros(n)  # the last proposed joint target
+        self._pose, self._nearest_pose = np.zeros(n), np.zeros(n)
+        self._nearest_gripper = 1.0
+        self._stopping = False
+        self._stop_t = 0.0
+        self._driver_lost = False
+        self._requested_reduced: str | None = None
+        self._clear_ticks = 0
+        self._recover_ticks = math.ceil(_RECOVER_S / dt)
+        self._ramp_ticks = round(config.stop.ramp_in_s / dt)
+        self._ramp_start = 0
+        self._clamping = False
+        self._last_state: RobotState | None = None
+        self._boundary = math.inf
 
+    # --- the per-tick path -------------------------------------------------------------------------------------
     def start(self, state: RobotState, tick: int = 0) -> None:
         """Begin from where the arm really is, so the first target is a hold, never a jump."""
-        self.last_approved = seal_target(state.q, state.gripper, self.servo_period, tick, state.stamp_ns)
+        self._last_state = state
+        margin = self.envelope.margin(np.asarray(state.q, dtype=float), state.gripper)
+        if margin < 0:
+            raise SafetyStop(f"the arm starts outside the safety envelope ({self.envelope.reason()}); move it back "
+                             "inside by hand (jog or drag mode) or widen [safety.workspace] (docs/safety.md)")
+        self._restart_from(state, tick)
 
     def command(self, proposal: Proposal, state: RobotState, tick: int) -> ApprovedTarget:
-        """Check `proposal.target` (6 joints rad + gripper), send what is safe, return what was sent."""
+        """Check `proposal` (6 joints rad + gripper, optional lookahead), send what is safe, return what was sent."""
         if self.last_approved is None:
             raise SafetyStop("SafetySupervisor.command() before start(); call start(state) once the driver is enabled")
-        if state.is_fault and self.state is SafetyState.NORMAL:
-            self.protective_stop(tick, f"driver reports {state.mode.value}: {state.message or 'no message'}")
-        if self.state is not SafetyState.NORMAL:
-            return self._send_hold(tick, state)
-        proposal = np.asarray(proposal.target, dtype=float)
-        if proposal.shape != (self.arm.dof + 1,) or not np.all(np.isfinite(proposal)):
-            self.protective_stop(tick, f"proposal not 7 finite numbers: {np.array2string(proposal, precision=3)}")
-            return self._send_hold(tick, state)
-        np.clip(proposal[: self.arm.dof], self.q_low, self.q_high, out=self._q)
-        if not np.array_equal(self._q, proposal[: self.arm.dof]):
-            self._event(tick, "clamped", "target outside joint limits (with margin); clamped")
-        step = self._q - self.last_approved.q
-        if np.any(np.abs(step) > self.max_step):
-            np.clip(step, -self.max_step, self.max_step, out=step)
-            self._q[:] = self.last_approved.q + step
-            self._event(tick, "clamped", "step beyond the velocity limit; clamped")
-        gripper = float(np.clip(proposal[self.arm.dof], 0.0, 1.0))
-        target = seal_target(self._q, gripper, self.servo_period, tick, state.stamp_ns)
+        if self._observe(state, tick):
+            return self.last_approved  # e-stopped: nothing is sent
+        if not self.state.moving_allowed:
+            return self._stop_step(tick, state)
+        problem = self._malformed(proposal)
+        if problem:
+            return self._stop_now(tick, state, problem)
+        if not self.policy.feed(proposal.stale):
+            return self._stop_now(tick, state, f"policy stale for {self.policy.stale_ticks * self.servo_period:.3f} s "
+                                               "(no new chunk); holding")
+        if proposal.stale:
+            if not self._stopping:
+                self._begin_stop()
+                self._event(tick, "policy_stale", "the source has no fresh plan; decelerating to a hold")
+            return self._stop_step(tick, state)
+        if self._stopping:
+            self._stopping = False
+            self._event(tick, "policy_fresh", "fresh plan again; moving on from the commanded state")
+        return self._approve(proposal, tick, state)
+
+    def continue_stop(self, state: RobotState, tick: int) -> ApprovedTarget:
+        """One tick of a stop without a source (the loop winding down after a fault): stream the stop, then hold."""
+        if self.last_approved is None:
+            raise SafetyStop("SafetySupervisor.continue_stop() before start()")
+        if self._observe(state, tick):
+            return self.last_approved
+        if self.state.moving_allowed:
+            self.protective_stop(tick, "no target source; stopping")
+        return self._stop_step(tick, state)
+
+    @property
+    def at_rest(self) -> bool:
+        """The commanded motion has stopped (or the controller halted): nothing more to stream for a stop."""
+        return self.state is SafetyState.ESTOP or self._driver_lost or (not self._stopping and not np.any(self._v))
+
+    # --- stops, e-stops, speed, reset --------------------------------------------------------------------------
+    def protective_stop(self, tick: int, reason: str) -> None:
+        """Controlled stop along the current motion, then hold; streamed by the following ticks."""
+        if not self.state.moving_allowed:
+            return
+        if not self._stopping:
+            self._begin_stop()
+        self._to(SafetyState.PROTECTIVE_STOP, tick, "protective_stop", reason)
+
+    def estop(self, tick: int, reason: str) -> None:
+        """Halt now: driver.estop(); the controller refuses motion until its fault is cleared and we are reset."""
+        if self.state is SafetyState.ESTOP:
+            return
+        self._stopping = False
+        self._to(SafetyState.ESTOP, tick, "estop", reason)
+        try:
+            self.driver.estop()
+        except StackError as err:
+            self._event(tick, "estop", f"driver.estop() failed ({type(err).__name__}: {err}); the controller must "
+                                       "halt on its own (stream timeout)")
+
+    def driver_failed(self, tick: int, error: BaseException) -> None:
+        """A driver call raised: nothing can be streamed any more, so ask the controller itself to stop."""
+        self._driver_lost = True
+        self._stopping = False
+        if self.state is SafetyState.ESTOP:
+            return
+        reason = f"driver failed: {type(error).__name__}: {error}"
+        try:
+            self.driver.stop()
+        except StackError as err:
+            self.estop(tick, f"{reason}; driver.stop() failed too ({type(err).__name__}: {err})")
+            return
+        self._to(SafetyState.PROTECTIVE_STOP, tick, "protective_stop", f"{reason}; the controller was told to stop")
+
+    def reduce_speed(self, tick: int, reason: str) -> None:
+        """Scale the speed limit down until `restore_speed` (an operator's or an entry point's request)."""
+        self._requested_reduced = reason
+        if self.state is SafetyState.NORMAL:
+            self._to(SafetyState.REDUCED_SPEED, tick, "reduced_speed", f"requested: {reason}")
+
+    def restore_speed(self, tick: int, reason: str = "request withdrawn") -> None:
+        self._requested_reduced = None
+        if self.state is SafetyState.REDUCED_SPEED and self._boundary >= self.config.reduced_speed_band:
+            self._to(SafetyState.NORMAL, tick, "normal_speed", reason)
+
+    def reset(self, tick: int, acknowledged_by: str) -> None:
+        """Leave a stop on an explicit, named acknowledgement; refused while its cause persists."""
+        if not acknowledged_by or not acknowledged_by.strip():
+            raise SafetyStop("reset needs an acknowledgement naming who reset it, e.g. reset(tick, 'operator A')")
+        if self.state.moving_allowed:
+            return
+        if self._stopping:
+            raise SafetyStop("reset refused: the arm is still stopping; reset once it is at rest")
+        state = self.driver.read_state()
+        if state.is_fault:
+            raise SafetyStop(f"reset refused: the driver still reports {state.mode.value} "
+                             f"({state.message or 'no message'}); release the e-stop or clear the cause, call "
+                             "driver.clear_fault() and driver.enable(), then reset")
+        if state.mode is not RobotMode.ENABLED:
+            raise SafetyStop(f"reset refused: the driver is {state.mode.value}; call driver.enable() first")
+        if not self.feedback.feed(state.seq):
+            raise SafetyStop(f"reset refused: robot feedback is still stale (seq {state.seq} for "
+                             f"{self.feedback.stale_ticks} ticks); check the connection to the controller")
+        if self.envelope.margin(np.asarray(state.q, dtype=float), state.gripper) < 0:
+            raise SafetyStop(f"reset refused: the arm is outside the safety envelope ({self.envelope.reason()}); "
+                             "move it back inside by hand (jog or drag mode)")
+        self._last_state = state
+        self._restart_from(state, tick)
+        target = SafetyState.REDUCED_SPEED if self._requested_reduced else SafetyState.NORMAL
+        self._to(target, tick, "reset", f"acknowledged by {acknowledged_by}; ramping in from the measured pose")
+
+    # --- internals ---------------------------------------------------------------------------------------------
+    def _restart_from(self, state: RobotState, tick: int) -> None:
+        self._q[:] = state.q
+        self._x[:] = state.q
+        self._v[:] = 0.0
+        self._a[:] = 0.0
+        self._stopping = self._driver_lost = self._clamping = False
+        self._ramp_start = tick
+        self.policy.restart()
+        self.feedback.restart()
+        self.feedback.feed(state.seq)
+        self.last_approved = seal_target(self._q, state.gripper, self.servo_period, tick, state.stamp_ns)
+
+    def _observe(self, state: RobotState, tick: int) -> bool:
+        """Take in one robot state (faults, feedback freshness); True when e-stopped and nothing may be sent."""
+        self._last_state = state
+        fresh = self.feedback.feed(state.seq)
+        if state.is_fault and self.state is not SafetyState.ESTOP:
+            self._stopping = False  # the controller halted on its own
+            self._to(SafetyState.ESTOP, tick, "estop",
+                     f"driver reports {state.mode.value}: {state.message or 'no message'}")
+        if self.state is SafetyState.ESTOP:
+            return True
+        if not fresh and self.state.moving_allowed:
+            self.protective_stop(tick, f"no fresh robot state for {self.feedback.stale_ticks} ticks "
+                                       f"({self.feedback.stale_ticks * self.servo_period:.3f} s, seq stuck at "
+                                       f"{state.seq})")
+        return False
+
+    def _malformed(self, proposal: Proposal) -> str:
+        target = np.asarray(proposal.target, dtype=float)
+        n = self.arm.dof + 1
+        if target.shape != (n,) or not np.all(np.isfinite(target)):
+            return f"proposal is not {n} finite numbers (6 joints + gripper): {np.array2string(target, precision=3)}"
+        if proposal.lookahead is not None:
+            ahead = np.asarray(proposal.lookahead, dtype=float)
+            if ahead.ndim != 2 or ahead.shape[1] != n or not np.all(np.isfinite(ahead)):
+                return f"proposal lookahead is not (n, {n}) finite numbers: shape {ahead.shape}"
+        return ""
+
+    def _approve(self, proposal: Proposal, tick: int, state: RobotState) -> ApprovedTarget:
+        dof, dt = self.arm.dof, self.servo_period
+        target = np.asarray(proposal.target, dtype=float)
+        flags = self.limiter.shape(target[:dof], self._q, self._v, self._x, self._speed_scale(tick), self._cand)
+        self._x[:] = target[:dof]
+        gripper = min(max(float(target[dof]), 0.0), 1.0)
+        if (flags or gripper != target[dof]) and not self._clamping:
+            words = describe_flags(flags, target[:dof], self.q_low, self.q_high) if flags else "limited"
+            if gripper != target[dof]:
+                words = f"gripper opening {target[dof]:.3f} outside [0, 1]; " + words
+            self._event(tick, "clamped", words)
+        self._clamping = bool(flags) or gripper != target[dof]
+        np.subtract(self._cand, self._q, out=self._cand_v)
+        self._cand_v /= dt
+        np.subtract(self._cand_v, self._v, out=self._cand_a)
+        self._cand_a /= dt
+        breach = self._check_ahead(gripper, proposal.lookahead, tick)
+        if breach:
+            return self._stop_now(tick, state, breach)
+        self._update_speed_state(tick)
+        return self._send(self._cand, self._cand_v, self._cand_a, gripper, tick, state)
+
+    def _check_ahead(self, gripper: float, lookahead: np.ndarray | None, tick: int) -> str:
+        """Check the candidate, its stopping path and the planned lookahead; words for the first breach, or ''."""
+        probe = self._probe
+        probe.plan(self._cand, self._cand_v, self._cand_a)
+        crossing = (probe.low < self.q_low - _LIMIT_TOLERANCE) | (probe.high > self.q_high + _LIMIT_TOLERANCE)
+        if np.any(crossing):
+            joints = ", ".join(str(i + 1) for i in np.flatnonzero(crossing))
+            return f"the stopping path from this target would cross the limit of joint {joints}"
+        self._boundary = math.inf
+        n = self.config.collision.stop_path_checks if probe.duration > 0 else 0
+        for k in range(n + 1):
+            probe.position(probe.duration * k / n if n else 0.0, self._pose)
+            where = "target" if k == 0 else f"stopping path at {probe.duration * k / n:.3f} s"
+            breach = self._check_pose(self._pose, gripper, where)
+            if breach:
+                return breach
+        if lookahead is None or len(lookahead) == 0 or self.config.collision.lookahead_checks == 0:
+            return ""
+        ahead = np.asarray(lookahead, dtype=float)
+        for row in self._lookahead_rows(len(ahead), tick):
+            np.clip(ahead[row, : self.arm.dof], self.q_low, self.q_high, out=self._pose)
+            grip = min(max(float(ahead[row, self.arm.dof]), 0.0), 1.0)
+            breach = self._check_pose(self._pose, grip, f"planned motion {row + 1} ticks ahead")
+            if breach:
+                return breach
+        return ""
+
+    def _lookahead_rows(self, n: int, tick: int) -> list[int]:
+        """Evenly spaced rows with a rotating phase, plus the last; an odd stride covers a shifting plan too."""
+        checks = self.config.collision.lookahead_checks
+        if n <= checks:
+            return list(range(n))
+        stride = math.ceil(n / checks)
+        stride += 1 - stride % 2
+        rows = list(range(tick % stride, n, stride))
+        if rows[-1] != n - 1:
+            rows.append(n - 1)
+        return rows
+
+    def _check_pose(self, q: np.ndarray, gripper: float, where: str) -> str:
+        margin = self.envelope.margin(q, gripper)
+        if margin < 0:
+            return f"{where} leaves the safety envelope: {self.envelope.reason()}"
+        if self.envelope.boundary < self._boundary:
+            self._boundary = self.envelope.boundary
+            self._nearest_pose[:] = q
+            self._nearest_gripper = gripper
+        return ""
+
+    def _update_speed_state(self, tick: int) -> None:
+        near = self._boundary < self.config.reduced_speed_band
+        self._clear_ticks = 0 if near else self._clear_ticks + 1
+        if self.state is SafetyState.NORMAL and near:
+            self.envelope.margin(self._nearest_pose, self._nearest_gripper)
+            self._to(SafetyState.REDUCED_SPEED, tick, "reduced_speed",
+                     f"near the cell boundary: {self.envelope.boundary_reason()}")
+        elif (self.state is SafetyState.REDUCED_SPEED and self._clear_ticks >= self._recover_ticks
+              and not self._requested_reduced):
+            self._to(SafetyState.NORMAL, tick, "normal_speed", "clear of the cell boundary again")
+
+    def _speed_scale(self, tick: int) -> float:
+        scale = self.config.reduced_speed_scale if self.state is SafetyState.REDUCED_SPEED else 1.0
+        if self._ramp_ticks:
+            scale *= min(1.0, (tick - self._ramp_start + 1) / self._ramp_ticks)
+        return scale
+
+    def _begin_stop(self) -> None:
+        self._stop.plan(self._q, self._v, self._a)
+        self._stop_t = 0.0
+        self._stopping = True
+        self._x[:] = self._stop.end  # a source resuming after the stop is tracked from where the stop ends
+
+    def _stop_now(self, tick: int, state: RobotState, reason: str) -> ApprovedTarget:
+        self.protective_stop(tick, reason)
+        return self._stop_step(tick, state)
+
+    def _stop_step(self, tick: int, state: RobotState) -> ApprovedTarget:
+        """Stream the next sample of the controlled stop (checked when it was planned), or hold once at rest."""
+        if self._driver_lost:
+            return self.last_approved
+        gripper = self.last_approved.gripper
+        if self._stopping:
+            self._stop_t += self.servo_period
+            self._stop.sample(self._stop_t, self._cand, self._cand_v, self._cand_a)
+            self._stopping = self._stop_t < self._stop.duration
+            return self._send(self._cand, self._cand_v, self._cand_a, gripper, tick, state)
+        self._cand_v[:] = 0.0
+        return self._send(self._q, self._cand_v, self._cand_v, gripper, tick, state)
+
+    def _send(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, gripper: float, tick: int,
+              state: RobotState) -> ApprovedTarget:
+        target = seal_target(q, gripper, self.servo_period, tick, state.stamp_ns)
         self.driver.send(target)
+        self._q[:] = q
+        self._v[:] = v
+        self._a[:] = a
         self.last_approved = target
         return target
 
-    def protective_stop(self, tick: int, reason: str) -> None:
-        if self.state is SafetyState.NORMAL:
-            self.state = SafetyState.PROTECTIVE_STOP
-            self._event(tick, "protective_stop", reason)
-            self.driver.stop()
-
-    def estop(self, tick: int, reason: str) -> None:
-        if self.state is not SafetyState.ESTOP:
-            self.state = SafetyState.ESTOP
-            self._event(tick, "estop", reason)
-            self.driver.estop()
-
-    def reset(self, tick: int, acknowledged_by: str) -> None:
-        """Leave a stop only on an explicit, named acknowledgement."""
-        if not acknowledged_by:
-            raise SafetyStop("reset needs an acknowledgement naming who reset it")
-        self._event(tick, "reset", f"acknowledged by {acknowledged_by}")
-        self.state = SafetyState.NORMAL
-
-    def _send_hold(self, tick: int, state: RobotState) -> ApprovedTarget:
-        held = self.last_approved
-        if not state.is_fault:
-            held = seal_target(held.q, held.gripper, self.servo_period, tick, state.stamp_ns)
-            self.driver.send(held)
-            self.last_approved = held
-        return held
+    def _to(self, new: SafetyState, tick: int, kind: str, reason: str) -> None:
+        stamp = self._last_state.stamp_ns if self._last_state is not None else 0
+        self.events.append(SafetyEvent(stamp, tick, kind, reason, self.state.value, new.value))
+        self.state = new
 
     def _event(self, tick: int, kind: str, reason: str) -> None:
-        if self.events and self.events[-1].kind == kind == "clamped" and self.events[-1].reason == reason:
-            return  # one event per episode of clamping, not one per tick
-        self.events.append(SafetyEvent(tick, kind, reason))
+        self._to(self.state, tick, kind, reason)

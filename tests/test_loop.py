@@ -68,7 +68,8 @@ def test_every_sent_target_is_the_supervisors(arm):
     assert report.ticks == len(sent) == 50
     steps = np.diff(np.array([arm.home] + [s.q for s in sent]), axis=0)
     assert np.abs(steps).max() <= arm.v_max[0] * 0.008 + 1e-12
-    assert [e.kind for e in supervisor.events] == ["clamped"]
+    kinds = [e.kind for e in supervisor.events]
+    assert kinds[0] == "clamped" and set(kinds) <= {"clamped", "reduced_speed"}  # limited, slowed, never stopped
 
 
 def test_a_crashing_source_stops_the_arm_and_the_error_propagates(arm):
@@ -98,8 +99,11 @@ def test_nan_proposal_holds_the_last_approved_target(arm):
 
     loop = ControlLoop(driver, supervisor, FunctionSource(source), TwinClock(twin))
     loop.run(max_ticks=30)
-    assert supervisor.state.value == "protective_stop"
-    np.testing.assert_allclose(supervisor.last_approved.q, arm.home + 0.009)
+    assert supervisor.state.value == "protective_stop" and supervisor.at_rest
+    # A controlled stop: it decelerates on along the motion from the last good target, never jumps back.
+    good = arm.home + 0.009
+    assert np.all(supervisor.last_approved.q >= good - 1e-9)
+    assert np.abs(supervisor.last_approved.q - good).max() < 0.01
 
 
 def test_wall_clock_paces_real_time():

@@ -81,7 +81,7 @@ def test_estop_faults_until_cleared_and_the_arm_holds(driver, arm):
         assert state.mode is RobotMode.ESTOP and state.is_fault
         held = supervisor.command(Proposal(np.append(arm.home + 0.3, 1.0)), state, tick=1)
         np.testing.assert_allclose(held.q, arm.home, atol=1e-9)  # nothing new reached the arm
-        assert supervisor.state.value == "protective_stop"
+        assert supervisor.state.value == "estop"  # the controller's own e-stop latches the supervisor's
         with pytest.raises(LifecycleError, match="clear_fault"):
             driver.enable()
         driver.clear_fault()

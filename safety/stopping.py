@@ -1,0 +1,83 @@
+"""The controlled stop: decelerate along the current motion under the jerk and acceleration limits, then hold.
+
+Ruckig's velocity interface plans from the last commanded position, velocity and acceleration to zero velocity,
+time-synchronised so every joint comes to rest together (the arm keeps to its current direction of motion). The
+same plan serves twice: every tick the supervisor checks the stopping path of the target it is about to approve,
+and when it stops it streams exactly that path, so the stop it executes is one it has already checked.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from ruckig import ControlInterface, InputParameter, Result, Ruckig, RuckigError, Synchronization, Trajectory
+
+from stack.errors import SafetyStop
+
+
+class StopPlan:
+    """One stopping trajectory, sampled at any time in [0, duration] (beyond it: at rest at the end)."""
+
+    def __init__(self, dof: int, v_max: np.ndarray, a_max: np.ndarray, j_max: np.ndarray):
+        self._ruckig = Ruckig(dof)
+        self._input = InputParameter(dof)
+        self._input.control_interface = ControlInterface.Velocity
+        self._input.target_velocity = [0.0] * dof
+        self._input.target_acceleration = [0.0] * dof
+        # Ruckig checks the velocity limit even when only braking: give it room above the arm's limit.
+        self._input.max_velocity = list(2.0 * np.asarray(v_max, dtype=float))
+        self._a_max = np.asarray(a_max, dtype=float)
+        self._input.max_acceleration = list(self._a_max)
+        self._input.max_jerk = list(np.asarray(j_max, dtype=float))
+        self._trajectory = Trajectory(dof)
+        self.duration = 0.0
+        self.start = np.zeros(dof)
+        self.end = np.zeros(dof)
+        self.low = np.zeros(dof)  # per-joint extremes of position along the plan
+        self.high = np.zeros(dof)
+        self._moving = False
+
+    def plan(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+        self.start[:] = q
+        self._moving = bool(np.any(v != 0.0) or np.any(a != 0.0))
+        if not self._moving:
+            self.duration = 0.0
+            self.end[:] = self.low[:] = self.high[:] = q
+            return
+        self._input.current_position = list(q)
+        self._input.current_velocity = list(v)
+        # Finite differences of a limited motion overshoot the limit by rounding; Ruckig rejects that.
+        self._input.current_acceleration = list(np.clip(a, -self._a_max, self._a_max))
+        result = self._calculate(Synchronization.Time)
+        if result not in (Result.Working, Result.Finished):
+            result = self._calculate(Synchronization.No)  # each joint stops on its own: still within the limits
+        if result not in (Result.Working, Result.Finished):
+            raise SafetyStop(f"no controlled stop from q={np.round(q, 3).tolist()}, v={np.round(v, 3).tolist()}, "
+                             f"a={np.round(a, 3).tolist()}: Ruckig says {result}")
+        self.duration = self._trajectory.duration
+        self.end[:] = self._trajectory.at_time(self.duration)[0]
+        for i, extremum in enumerate(self._trajectory.position_extrema):
+            self.low[i], self.high[i] = extremum.min, extremum.max
+
+    def _calculate(self, synchronization: Synchronization) -> Result:
+        self._input.synchronization = synchronization
+        try:
+            return self._ruckig.calculate(self._input, self._trajectory)
+        except RuckigError:
+            return Result.Error
+
+    def sample(self, t: float, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+        """Position, velocity and acceleration at `t` s into the stop, written into q, v, a."""
+        if not self._moving or t >= self.duration:
+            q[:] = self.end
+            v[:] = 0.0
+            a[:] = 0.0
+            return
+        position, velocity, acceleration = self._trajectory.at_time(t)
+        q[:], v[:], a[:] = position, velocity, acceleration
+
+    def position(self, t: float, out: np.ndarray) -> np.ndarray:
+        if not self._moving or t >= self.duration:
+            out[:] = self.end
+        else:
+            out[:] = self._trajectory.at_time(t)[0]
+        return out
