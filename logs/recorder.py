@@ -71,6 +71,7 @@ class RecordingStats:
     messages: dict[str, int] = field(default_factory=dict)
     dropped: int = 0
     error: str | None = None
+    writer_cpu_s: float = 0.0  # CPU time the writer thread used (encoding, compression, writing)
 
     @property
     def total(self) -> int:
@@ -216,6 +217,13 @@ class Recorder:
 
     # --- writer thread -----------------------------------------------------------------------------------------
     def _write_loop(self) -> None:
+        cpu_start = time.thread_time()
+        try:
+            self._drain_until_closed()
+        finally:
+            self.stats.writer_cpu_s = time.thread_time() - cpu_start
+
+    def _drain_until_closed(self) -> None:
         last_flush = time.monotonic()
         while True:
             while self._queue:
