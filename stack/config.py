@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from drivers.dobot.config import NovaConfig
 from logs.recorder import LogConfig
 from safety.supervisor import SafetyConfig
 from sim.twin import TwinConfig
@@ -38,7 +39,7 @@ class CameraConfig:
 
 @dataclass(frozen=True)
 class RunConfig:
-    robot: Literal["sim"] = "sim"
+    robot: Literal["sim", "nova"] = "sim"  # nova: a Nova (or its emulator) over the V4 TCP protocol
     arm: Literal["nova5", "nova2"] = "nova5"
     seed: int = 0
     loop: LoopConfig = field(default_factory=LoopConfig)
@@ -46,9 +47,14 @@ class RunConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     cameras: CameraConfig = field(default_factory=CameraConfig)
     log: LogConfig = field(default_factory=LogConfig)  # the MCAP episode log (logs/recorder.py)
+    nova: NovaConfig = field(default_factory=NovaConfig)  # where the controller is (--robot nova; drivers/dobot)
 
     def __post_init__(self):
+        if self.robot == "nova" and self.nova.servo_t_s is None:
+            require(self.loop.servo_rate_hz <= 250, "loop.servo_rate_hz", f"ServoJ's t is the servo period and must "
+                    f"be >= 0.004 s; {self.loop.servo_rate_hz} Hz gives {1 / self.loop.servo_rate_hz:.4f} s",
+                    "use at most 250 Hz (125 Hz matches the feedback), or set nova.servo_t_s")
         steps = 1.0 / (self.loop.servo_rate_hz * self.twin.physics_dt)
-        require(abs(steps - round(steps)) < 1e-6, "loop.servo_rate_hz",
+        require(self.robot != "sim" or abs(steps - round(steps)) < 1e-6, "loop.servo_rate_hz",
                 f"the servo period must be a whole number of physics steps ({self.twin.physics_dt} s); "
                 f"{self.loop.servo_rate_hz} Hz gives {steps:.3f}", "use 125, 250 or 500 Hz with physics_dt 0.002")

@@ -20,9 +20,9 @@ from logs.metadata import EpisodeInfo, new_log_path
 from logs.recorder import Recorder, RecordingStats
 from safety.supervisor import SafetySupervisor
 from stack.config import RunConfig
-from stack.description import ARM_NAMES, arm_spec
+from stack.description import ARM_NAMES, ArmSpec, arm_spec
 from stack.errors import ConfigError, StackError
-from stack.loop import ControlLoop, LoopReport
+from stack.loop import Clock, ControlLoop, LoopReport
 from stack.motion import ScriptedMotion, demo_waypoints
 from stack.settings import from_dict, load_toml
 
@@ -43,7 +43,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Run one episode of the Nova stack: a scripted motion (until a policy checkpoint is given) "
         "executed through the safety supervisor on the MuJoCo twin or a real arm.",
     )
-    parser.add_argument("--robot", choices=["sim"], default=None, help="which driver: sim = the MuJoCo twin (default)")
+    parser.add_argument("--robot", choices=["sim", "nova"], default=None,
+                        help="which driver: sim = the MuJoCo twin (default); nova = a Nova controller (or its "
+                        "emulator, python -m sim.nova_controller) over the V4 TCP protocol")
+    parser.add_argument("--host", help="--robot nova: the controller's address (default 192.168.5.1)")
+    parser.add_argument("--dashboard-port", type=int, metavar="P", help="--robot nova: dashboard port (default 29999)")
+    parser.add_argument("--feedback-port", type=int, metavar="Q", help="--robot nova: feedback port (default 30004)")
     parser.add_argument("--arm", choices=ARM_NAMES, default=None, help="arm model (default nova5)")
     parser.add_argument("--config", type=Path, help="TOML file with settings (see docs/configuration.md); flags win")
     parser.add_argument("--servo-rate", type=float, metavar="HZ", help="servo loop rate (default 125 Hz)")
@@ -70,31 +75,48 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     data.update(top)
     data["loop"].update(loop)
     data["cameras"].update(cameras)
+    data["nova"].update({k: v for k, v in {"host": args.host, "dashboard_port": args.dashboard_port,
+                                           "feedback_port": args.feedback_port}.items() if v is not None})
     data["log"].update({k: v for k, v in {"dir": str(args.log_dir) if args.log_dir else None,
                                           "enabled": False if args.no_log else None}.items() if v is not None})
     return from_dict(RunConfig, data)
 
 
-def run_episode(config: RunConfig) -> EpisodeResult:
-    """Build the twin, its driver and supervisor, and run the scripted episode through the control loop."""
-    from sim.cameras import TwinCameras
+def build_robot(config: RunConfig, arm: ArmSpec) -> tuple[Driver, Clock, object]:
+    """(driver, loop clock, twin or None) for config.robot; the episode itself is the same for every robot."""
+    if config.robot == "nova":
+        from drivers.dobot import FeedbackClock, NovaDriver
+        from stack.clock import WallClock
+
+        driver = NovaDriver(arm, config.nova)
+        if config.nova.pace == "feedback":  # each tick starts on a fresh 8 ms packet
+            return driver, FeedbackClock(driver.feedback, 1.0 / config.loop.servo_rate_hz), None
+        return driver, WallClock(), None
     from sim.clock import TwinClock
     from sim.twin import Twin
     from sim.twin_driver import TwinDriver
 
-    arm = arm_spec(config.arm)
     twin = Twin(arm, config.twin)
+    return TwinDriver(twin), TwinClock(twin), twin
+
+
+def run_episode(config: RunConfig) -> EpisodeResult:
+    """Build the robot (twin or Nova), its supervisor, and run the scripted episode through the control loop."""
+    from sim.cameras import TwinCameras
+
+    arm = arm_spec(config.arm)
     period = 1.0 / config.loop.servo_rate_hz
-    driver: Driver = TwinDriver(twin)
+    driver, clock, twin = build_robot(config, arm)
+    with_cameras = config.cameras.enabled and twin is not None  # camera drivers for the real arm: not yet
     observers = []
     recorder = None
     if config.log.enabled:
         info = EpisodeInfo(config.robot, config.arm, config.loop.servo_rate_hz,
-                           action_rate_hz=config.log.action_rate_hz, cameras=arm.cameras if config.cameras.enabled else (),
+                           action_rate_hz=config.log.action_rate_hz, cameras=arm.cameras if with_cameras else (),
                            config_json=json.dumps(dataclasses.asdict(config), default=str))
         recorder = Recorder(new_log_path(config.log.dir, config.robot), arm, info, config.log)
     cameras = None
-    if config.cameras.enabled:
+    if with_cameras:
         from sim.render import CameraRig
 
         rig = CameraRig(twin.model, arm.cameras, config.cameras.width, config.cameras.height)
@@ -112,7 +134,7 @@ def run_episode(config: RunConfig) -> EpisodeResult:
             if recorder is not None:
                 recorder.watch_safety(supervisor)
             source = ScriptedMotion(arm, demo_waypoints(arm))
-            loop = ControlLoop(driver, supervisor, source, TwinClock(twin), config.loop.servo_rate_hz, tuple(observers))
+            loop = ControlLoop(driver, supervisor, source, clock, config.loop.servo_rate_hz, tuple(observers))
             report = loop.run(max_ticks=round(config.loop.max_duration_s * config.loop.servo_rate_hz))
             driver.stop()
             driver.disable()

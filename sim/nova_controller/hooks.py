@@ -10,20 +10,15 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import TYPE_CHECKING
-
 from drivers.dobot import feedback
 from sim.nova_controller.commands import press_estop
-
-if TYPE_CHECKING:
-    from sim.nova_controller.controller import NovaController
 
 CORRUPTIONS = ("test_value", "message_size", "truncate")
 
 
 class ControllerHooks:
-    def __init__(self, controller: "NovaController"):
-        self._controller = controller
+    def __init__(self, controller):
+        self._controller = controller  # the NovaController (not imported: it imports this module)
         self._lock = threading.Lock()
         self._pending: list[str] = []
         self._stall_until_ns = 0

@@ -23,6 +23,14 @@ def _listen(host: str, port: int) -> socket.socket:
     return server
 
 
+def _wake(server: socket.socket) -> None:
+    """Make a blocked accept() return now (Linux: shutdown on a listening socket)."""
+    try:
+        server.shutdown(socket.SHUT_RDWR)
+    except OSError:
+        pass
+
+
 def _close(sock: socket.socket | None) -> None:
     if sock is None:
         return
@@ -56,6 +64,7 @@ class DashboardServer:
 
     def stop(self) -> None:
         self._stop.set()
+        _wake(self._server)
         self.drop_client()
         for thread in self._threads:
             thread.join(timeout=2.0)
@@ -126,6 +135,7 @@ class FeedbackServer:
 
     def stop(self) -> None:
         self._stop.set()
+        _wake(self._server)
         self._thread.join(timeout=2.0)
         with self._lock:
             for client in self._clients:
