@@ -22,9 +22,12 @@ class Comparison:
     def joint_max(self) -> float:
         return float(self.max[:6].max())
 
-    def within(self, tolerance_rad: float, gripper_tolerance: float) -> bool:
+    def within(self, tolerance_rad: float, gripper_tolerance: float | None = None) -> bool:
+        """Every tick replayed and every joint within tolerance; the gripper too when a tolerance is given
+        (some drivers report the commanded opening, not a measured one: the Nova's feedback has no gripper)."""
         complete = self.replayed_ticks >= self.original_ticks
-        return complete and self.joint_max <= tolerance_rad and float(self.max[6]) <= gripper_tolerance
+        gripper_ok = gripper_tolerance is None or float(self.max[6]) <= gripper_tolerance
+        return complete and self.joint_max <= tolerance_rad and gripper_ok
 
     def describe(self) -> str:
         lines = [f"{'joint':<10}{'rms':>12}{'max':>12}"]

@@ -95,6 +95,9 @@ class _Output:
         self.file.flush()
 
 
+# how loud each supervisor event is on /log (anything else: info)
+_SAFETY_LEVELS = {"protective_stop": "error", "estop": "error", "reduced_speed": "warning", "policy_stale": "warning"}
+
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
 
@@ -133,9 +136,10 @@ class Recorder:
             while self._events_seen < len(events):
                 event = events[self._events_seen]
                 self._events_seen += 1
-                level = "info" if event.kind in ("reset", "clamped") else "error"
-                self._put(("log", time.time_ns(), record.state.stamp_ns, level,
-                           f"tick {event.tick}: {event.kind}: {event.reason}", "safety"))
+                describe = getattr(event, "describe", None)
+                text = describe() if describe else f"tick {event.tick}: {event.kind}: {event.reason}"
+                self._put(("log", time.time_ns(), getattr(event, "stamp_ns", record.state.stamp_ns),
+                           _SAFETY_LEVELS.get(event.kind, "info"), text, "safety"))
         self._put(("tick", time.time_ns(), record, np.array(record.proposal.target, dtype=float), safety))
 
     def on_frames(self, stamp_ns: int, frames: dict[str, np.ndarray]) -> None:

@@ -77,7 +77,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--feedback-port", type=int, default=30004, help="--robot nova: feedback port")
     parser.add_argument("--tolerance", type=float, default=0.01, metavar="RAD",
                         help="largest joint error allowed, rad (default 0.01)")
-    parser.add_argument("--gripper-tolerance", type=float, default=0.05, help="largest gripper error (default 0.05)")
+    parser.add_argument("--gripper-tolerance", type=float, default=None,
+                        help="also judge the gripper opening error (default: reported, not judged; the Nova's "
+                        "feedback carries no gripper reading)")
     parser.add_argument("--speed-scale", type=float, default=1.0,
                         help="the supervisor's speed scale for the replay, (0, 1] (default 1)")
     parser.add_argument("--log-dir", type=Path, default=Path("runs"),
@@ -162,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if not 0 < args.speed_scale <= 1:
             raise ConfigError("--speed-scale", f"must be in (0, 1], got {args.speed_scale}", "use 1.0")
-        if args.tolerance < 0 or args.gripper_tolerance < 0:
+        if args.tolerance < 0 or (args.gripper_tolerance is not None and args.gripper_tolerance < 0):
             raise ConfigError("--tolerance", "tolerances must be >= 0", "use e.g. --tolerance 0.01")
         result = replay(args)
     except ConfigError as err:

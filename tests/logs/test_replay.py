@@ -63,5 +63,6 @@ def test_comparison_reports_rms_and_max_per_joint():
     np.testing.assert_allclose(c.max, np.abs(offset))
     assert c.joint_max == pytest.approx(0.02)
     assert c.within(0.0201, 0.1001) and not c.within(0.019, 0.1001) and not c.within(0.0201, 0.09)
+    assert c.within(0.0201)  # without a gripper tolerance the gripper is reported, not judged
     short = compare(original, original[:30], tuple(f"j{i}" for i in range(7)))
     assert short.ticks == 30 and not short.within(1.0, 1.0)  # a replay cut short never passes
