@@ -9,6 +9,7 @@ from drivers.dobot.config import NovaConfig
 from logs.recorder import LogConfig
 from safety.supervisor import SafetyConfig
 from sim.twin import TwinConfig
+from stack.execution.config import ExecutionConfig
 from stack.settings import require
 
 
@@ -47,6 +48,7 @@ class RunConfig:
     safety: SafetyConfig = field(default_factory=SafetyConfig)
     cameras: CameraConfig = field(default_factory=CameraConfig)
     log: LogConfig = field(default_factory=LogConfig)  # the MCAP episode log (logs/recorder.py)
+    execution: ExecutionConfig = field(default_factory=ExecutionConfig)  # chunks -> servo targets (docs/execution.md)
     nova: NovaConfig = field(default_factory=NovaConfig)  # where the controller is (--robot nova; drivers/dobot)
 
     def __post_init__(self):
@@ -54,6 +56,9 @@ class RunConfig:
             require(self.loop.servo_rate_hz <= 250, "loop.servo_rate_hz", f"ServoJ's t is the servo period and must "
                     f"be >= 0.004 s; {self.loop.servo_rate_hz} Hz gives {1 / self.loop.servo_rate_hz:.4f} s",
                     "use at most 250 Hz (125 Hz matches the feedback), or set nova.servo_t_s")
+        require(self.execution.action_rate_hz <= self.loop.servo_rate_hz, "execution.action_rate_hz",
+                f"{self.execution.action_rate_hz} Hz is faster than the servo rate {self.loop.servo_rate_hz} Hz",
+                "use an action rate at most the servo rate (25 Hz: 5 ticks per action at 125 Hz)")
         steps = 1.0 / (self.loop.servo_rate_hz * self.twin.physics_dt)
         require(self.robot != "sim" or abs(steps - round(steps)) < 1e-6, "loop.servo_rate_hz",
                 f"the servo period must be a whole number of physics steps ({self.twin.physics_dt} s); "

@@ -23,7 +23,12 @@ from stack.config import RunConfig
 from stack.description import ARM_NAMES, ArmSpec, arm_spec
 from stack.errors import ConfigError, StackError
 from stack.loop import Clock, ControlLoop, LoopReport
-from stack.motion import ScriptedMotion, demo_waypoints
+from stack.execution.executor import ChunkExecutor
+from stack.execution.feeds import InlineChunkFeed
+from stack.execution.scripted import ScriptedChunkSource
+from stack.execution.stats import ExecutionStats
+from stack.execution.tap import ExecutedActionTap
+from stack.motion import demo_waypoints
 from stack.settings import from_dict, load_toml
 
 
@@ -35,6 +40,7 @@ class EpisodeResult:
     camera_render_s: float
     tracking_error_rad: float  # |measured - last approved| at the end, max over joints
     log: RecordingStats | None = None  # the episode's MCAP log, unless --no-log
+    execution: ExecutionStats | None = None  # the chunk executor's figures
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -112,9 +118,11 @@ def run_episode(config: RunConfig) -> EpisodeResult:
     recorder = None
     if config.log.enabled:
         info = EpisodeInfo(config.robot, config.arm, config.loop.servo_rate_hz,
-                           action_rate_hz=config.log.action_rate_hz, cameras=arm.cameras if with_cameras else (),
+                           action_rate_hz=config.execution.action_rate_hz, cameras=arm.cameras if with_cameras else (),
                            config_json=json.dumps(dataclasses.asdict(config), default=str))
-        recorder = Recorder(new_log_path(config.log.dir, config.robot), arm, info, config.log)
+        # The executed-action tap records each action step (below), so the recorder must not derive its own.
+        log_config = dataclasses.replace(config.log, action_rate_hz=0.0)
+        recorder = Recorder(new_log_path(config.log.dir, config.robot), arm, info, log_config)
     cameras = None
     if with_cameras:
         from sim.render import CameraRig
@@ -133,9 +141,13 @@ def run_episode(config: RunConfig) -> EpisodeResult:
             supervisor.start(driver.read_state())
             if recorder is not None:
                 recorder.watch_safety(supervisor)
-            source = ScriptedMotion(arm, demo_waypoints(arm))
-            loop = ControlLoop(driver, supervisor, source, clock, config.loop.servo_rate_hz, tuple(observers))
-            report = loop.run(max_ticks=round(config.loop.max_duration_s * config.loop.servo_rate_hz))
+            executor, tap = _chunk_execution(config, arm, supervisor, recorder)
+            loop = ControlLoop(driver, supervisor, executor, clock, config.loop.servo_rate_hz,
+                               (tap, *observers))
+            try:
+                report = loop.run(max_ticks=round(config.loop.max_duration_s * config.loop.servo_rate_hz))
+            finally:
+                tap.close()  # the last block, cut short by the episode's end
             driver.stop()
             driver.disable()
     finally:
@@ -155,7 +167,23 @@ def run_episode(config: RunConfig) -> EpisodeResult:
         camera_render_s=cameras.render_s if cameras else 0.0,
         tracking_error_rad=error,
         log=log,
+        execution=executor.stats,
     )
+
+
+def _chunk_execution(config: RunConfig, arm: ArmSpec, supervisor: SafetySupervisor, recorder: Recorder | None
+                     ) -> tuple[ChunkExecutor, ExecutedActionTap]:
+    """The scripted motion as chunks (the policy's stand-in) -> ChunkExecutor, with the executed-action tap."""
+    ex = config.execution
+    source = ScriptedChunkSource(arm, demo_waypoints(arm), ex)
+    feed = InlineChunkFeed(source)  # the twin runs in simulated time; a real policy goes through ThreadedChunkFeed
+    on_step = None
+    if recorder is not None:
+        def on_step(record, action):
+            recorder.record_executed(record.state.stamp_ns, action, round(record.t * ex.action_rate_hz))
+    tap = ExecutedActionTap(ex.block, feed.feed_executed, stopped=lambda: supervisor.state.value != "normal",
+                            on_step=on_step)
+    return ChunkExecutor(arm, ex, config.loop.servo_rate_hz, feed, tap), tap
 
 
 def summarize(config: RunConfig, result: EpisodeResult) -> str:
@@ -170,6 +198,8 @@ def summarize(config: RunConfig, result: EpisodeResult) -> str:
         + "".join(f"\n  tick {e.tick}: {e.kind}: {e.reason}" for e in result.supervisor.events[:10]),
         f"final tracking error: {np.degrees(result.tracking_error_rad):.3f} deg",
     ]
+    if result.execution is not None:
+        lines.append(f"execution: {result.execution.describe()}")
     if result.camera_frames:
         fps = result.camera_frames / max(result.camera_render_s, 1e-9)
         lines.append(f"cameras: {result.camera_frames} frames rendered ({fps:.0f} frames/s while rendering)")

@@ -50,3 +50,18 @@ class ArmModel:
         self.update(q, gripper)
         fid = frame if isinstance(frame, int) else self.frame_id(frame)
         return self.data.oMf[fid].homogeneous.copy()
+
+    def position(self, q: np.ndarray, frame: str | int, gripper: float = 1.0) -> np.ndarray:
+        """Origin of `frame` in the base frame (m)."""
+        self.update(q, gripper)
+        fid = frame if isinstance(frame, int) else self.frame_id(frame)
+        return self.data.oMf[fid].translation.copy()
+
+    def jacobian(self, q: np.ndarray, frame: str | int, gripper: float = 1.0) -> np.ndarray:
+        """(6, 6) Jacobian of `frame` w.r.t. the 6 arm joints: rows are the linear velocity of the frame's origin,
+        then the angular velocity, both in base-frame axes (Pinocchio's LOCAL_WORLD_ALIGNED)."""
+        fid = frame if isinstance(frame, int) else self.frame_id(frame)
+        full = pin.computeFrameJacobian(
+            self.model, self.data, self.configuration(q, gripper), fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        )
+        return full[:, self.arm_v_index]

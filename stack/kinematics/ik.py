@@ -1,0 +1,122 @@
+"""Inverse kinematics with mink on the arm's MuJoCo model: a frame task on the TCP (or any site), a posture task,
+joint-position, joint-velocity and collision-avoidance limits (arm vs table, wrist vs upper arm), solved by daqp.
+
+`solve` iterates differential IK steps until the pose error is within tolerance; a target it cannot reach (out of
+reach, past a joint limit, through the table) raises KinematicsError naming the target and the residual, never a
+silent best effort. `step` is one velocity-limited step, for streaming Cartesian targets.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mink
+import numpy as np
+
+from stack.description import ArmSpec
+from stack.errors import KinematicsError
+from stack.kinematics.ik_model import build_ik_model
+from stack.settings import require
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    position_tolerance: float = 1e-4  # m
+    orientation_tolerance: float = 1e-3  # rad
+    max_iterations: int = 200
+    step_dt: float = 0.05  # s per iteration: the velocity limit caps one step at v_max * step_dt
+    orientation_cost: float = 1.0  # relative to a position cost of 1 (per m vs per rad)
+    posture_cost: float = 1e-3  # pulls redundant freedom toward the posture (the start, unless given)
+    table_height: float = 0.0  # m, the plane IK keeps the arm above
+    collision_margin: float = 0.005  # m kept between any two guarded geoms
+    collision_detection: float = 0.05  # m: pairs closer than this are constrained
+
+    def __post_init__(self):
+        require(0 < self.position_tolerance <= 0.01, "ik.position_tolerance",
+                f"must be in (0, 0.01] m, got {self.position_tolerance}", "use 1e-4")
+        require(0 < self.orientation_tolerance <= 0.1, "ik.orientation_tolerance",
+                f"must be in (0, 0.1] rad, got {self.orientation_tolerance}", "use 1e-3")
+        require(self.max_iterations >= 1, "ik.max_iterations", f"must be >= 1, got {self.max_iterations}", "use 200")
+        require(0 < self.step_dt <= 1.0, "ik.step_dt", f"must be in (0, 1] s, got {self.step_dt}", "use 0.05")
+        require(self.orientation_cost >= 0 and self.posture_cost >= 0, "ik.orientation_cost",
+                "costs must be >= 0", "use orientation_cost 1.0 and posture_cost 1e-3")
+        require(0 <= self.collision_margin < self.collision_detection, "ik.collision_margin",
+                f"must be in [0, collision_detection) m, got {self.collision_margin}", "use 0.005 with detection 0.05")
+
+
+@dataclass(frozen=True)
+class IKResult:
+    q: np.ndarray  # (6,) rad
+    iterations: int
+    position_error: float  # m
+    orientation_error: float  # rad
+
+
+class InverseKinematics:
+    """IK for one arm and one frame (a site of the MJCF: "tcp", "flange", a camera). Not thread-safe."""
+
+    def __init__(self, arm: ArmSpec, config: IKConfig = IKConfig(), frame: str = "tcp"):
+        self.arm, self.config, self.frame = arm, config, frame
+        self.model, groups = build_ik_model(arm, config.table_height)
+        sites = [self.model.site(i).name for i in range(self.model.nsite)]
+        require(frame in sites, "ik.frame", f"{frame!r} is not a site of {arm.name}", f"use one of {sites}")
+        self.configuration = mink.Configuration(self.model)
+        self.frame_task = mink.FrameTask(frame, "site", position_cost=1.0, orientation_cost=config.orientation_cost)
+        self.posture_task = mink.PostureTask(self.model, cost=config.posture_cost)
+        self.limits = [
+            mink.ConfigurationLimit(self.model),
+            mink.VelocityLimit(self.model, dict(zip(arm.joint_names, arm.v_max))),
+            mink.CollisionAvoidanceLimit(
+                self.model, [(list(a), list(b)) for a, b in groups.pairs],
+                minimum_distance_from_collisions=config.collision_margin,
+                collision_detection_distance=config.collision_detection,
+            ),
+        ]
+        self.tasks = [self.frame_task, self.posture_task]
+
+    def _set(self, target: np.ndarray, q: np.ndarray, posture: np.ndarray | None) -> None:
+        target = np.asarray(target, dtype=float)
+        if target.shape != (4, 4) or not np.all(np.isfinite(target)):
+            raise KinematicsError(f"IK target must be a finite 4x4 pose of {self.frame!r}, got shape {target.shape}")
+        self.frame_task.set_target(mink.SE3.from_matrix(target))
+        self.configuration.update(np.asarray(q, dtype=float))
+        self.posture_task.set_target(np.asarray(q if posture is None else posture, dtype=float))
+
+    def _errors(self) -> tuple[float, float]:
+        error = self.frame_task.compute_error(self.configuration)
+        return float(np.linalg.norm(error[:3])), float(np.linalg.norm(error[3:]))
+
+    def _iterate(self, dt: float) -> None:
+        try:
+            velocity = mink.solve_ik(self.configuration, self.tasks, dt, solver="daqp", limits=self.limits)
+        except mink.NoSolutionFound as err:
+            raise KinematicsError(f"IK for {self.frame!r}: the QP has no solution ({err})") from None
+        self.configuration.integrate_inplace(velocity, dt)
+
+    def step(self, q: np.ndarray, target: np.ndarray, dt: float, posture: np.ndarray | None = None) -> np.ndarray:
+        """One differential IK step from `q` toward `target` (4x4): joint speeds within the arm's limits over `dt`."""
+        self._set(target, q, posture)
+        self._iterate(dt)
+        return self.configuration.q.copy()
+
+    def solve(self, target: np.ndarray, q_init: np.ndarray, posture: np.ndarray | None = None) -> IKResult:
+        """Joint angles putting `frame` at `target` (4x4, base frame), starting from `q_init` (6,).
+
+        Raises KinematicsError when the pose error does not reach the tolerances (unreachable, limited or blocked).
+        """
+        cfg = self.config
+        self._set(target, q_init, posture)
+        pos_err, rot_err = self._errors()
+        for iteration in range(1, cfg.max_iterations + 1):
+            if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance:
+                return IKResult(self.configuration.q.copy(), iteration - 1, pos_err, rot_err)
+            self._iterate(cfg.step_dt)
+            pos_err, rot_err = self._errors()
+        if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance:
+            return IKResult(self.configuration.q.copy(), cfg.max_iterations, pos_err, rot_err)
+        where = np.array2string(np.asarray(target)[:3, 3], precision=4)
+        raise KinematicsError(
+            f"IK: {self.frame!r} target at {where} m not reached after {cfg.max_iterations} iterations: residual "
+            f"{pos_err:.4g} m, {rot_err:.4g} rad (tolerance {cfg.position_tolerance} m, {cfg.orientation_tolerance} "
+            "rad); it is out of reach, past a joint limit or blocked by the table or the arm itself"
+        )
