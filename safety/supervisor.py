@@ -326,7 +326,7 @@ class SafetySupervisor:
     def _begin_stop(self) -> None:
         self._stop.plan(self._q, self._v, self._a)
         self._stop_t = 0.0
-        self._stopping = True
+        self._stopping = self._stop.duration > 0
         self._x[:] = self._stop.end  # a source resuming after the stop is tracked from where the stop ends
 
     def _stop_now(self, tick: int, state: RobotState, reason: str) -> ApprovedTarget:

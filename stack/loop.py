@@ -2,7 +2,10 @@
 
 Pacing comes from the clock: the twin's simulated time (the loop then runs as fast as the CPU allows, and physics
 advances exactly one servo period per tick) or the wall clock on hardware. A fault anywhere stops the arm through
-the supervisor before the error propagates, and observers (the recorder) are closed in every case.
+the supervisor before the error propagates: a crashing source or observer gets a controlled stop streamed to rest
+(the wind-down, recorded like any tick), a failing driver is told to stop (or e-stop) at once. A stop request
+(`request_stop`, an entry point's first Ctrl-C) or a KeyboardInterrupt ends the episode the same way, cleanly; a
+KeyboardInterrupt during the wind-down (the second Ctrl-C) is an e-stop.
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import numpy as np
 from drivers.base import Driver, RobotState
 from safety.approval import ApprovedTarget
 from safety.supervisor import SafetySupervisor
+from stack.errors import DriverFault
 from stack.proposal import Proposal
 from stack.timing import TickTimer, TimingSummary
 
@@ -58,6 +62,10 @@ class LoopReport:
     timing: TimingSummary
     observer_timing: TimingSummary
     final_state: RobotState
+    stopped_by: str = ""  # why the episode was stopped early (a stop request, Ctrl-C), "" otherwise
+
+
+WIND_DOWN_S = 2.0  # longest a controlled stop may stream after a fault (a full-speed stop takes under 1 s)
 
 
 class ControlLoop:
@@ -75,6 +83,12 @@ class ControlLoop:
         self.observers = observers
         self.timer = TickTimer(self.period_ns / 1e9)  # the servo-critical path: read, source, supervisor, send
         self.observer_timer = TickTimer(self.period_ns / 1e9)  # recorder, cameras on the twin
+        self._stop_request = ""
+
+    def request_stop(self, reason: str) -> None:
+        """Ask for a protective stop at the next tick; the loop streams the stop to rest and returns. Safe to call
+        from a signal handler (it only sets a flag)."""
+        self._stop_request = reason or "stop requested"
 
     def run(self, max_ticks: int) -> LoopReport:
         """Run until the source is done or `max_ticks`; the supervisor must already be started."""
@@ -82,11 +96,16 @@ class ControlLoop:
         start_ns = self.clock.now_ns()
         finished = False
         tick = 0
+        stopped_by = ""
         state = self.driver.read_state()
         try:
             while tick < max_ticks:
                 scheduled = start_ns + tick * self.period_ns
                 self.clock.sleep_until(scheduled)
+                if self._stop_request:
+                    stopped_by = self._stop_request
+                    self.supervisor.protective_stop(tick, stopped_by)
+                    break
                 work_start = time.perf_counter()
                 late_s = 0.0 if self.clock.simulated else max(0.0, (self.clock.now_ns() - scheduled) / 1e9)
                 state = self.driver.read_state()
@@ -103,9 +122,21 @@ class ControlLoop:
                 self.timer.record(control_done - work_start, late_s)
                 self.observer_timer.record(time.perf_counter() - control_done, 0.0)
                 tick += 1
-        except BaseException as err:  # KeyboardInterrupt included: the arm must stop whatever happened
-            self.supervisor.protective_stop(tick, f"control loop aborted: {type(err).__name__}: {err}")
+        except KeyboardInterrupt:
+            stopped_by = "interrupted (Ctrl-C)"
+            self.supervisor.protective_stop(tick, stopped_by)
+        except DriverFault as err:
+            self.supervisor.driver_failed(tick, err)
             raise
+        except BaseException as err:  # the arm must stop whatever happened
+            self.supervisor.protective_stop(tick, f"control loop aborted: {type(err).__name__}: {err}")
+            try:
+                self._wind_down(start_ns, tick, state)
+            except Exception:  # noqa: BLE001 - recorded by the supervisor; the original error is the one to report
+                pass
+            raise
+        if stopped_by:
+            tick, state = self._wind_down(start_ns, tick, state)
         return LoopReport(
             ticks=tick,
             duration_s=tick * self.period_ns / 1e9,
@@ -114,4 +145,37 @@ class ControlLoop:
             timing=self.timer.summary(),
             observer_timing=self.observer_timer.summary(),
             final_state=state,
+            stopped_by=stopped_by,
         )
+
+    def _wind_down(self, start_ns: int, tick: int, state: RobotState) -> tuple[int, RobotState]:
+        """Stream the supervisor's controlled stop until the arm is at rest; a second interrupt is an e-stop.
+
+        Observers still see these ticks (the log covers the stop); one that fails is dropped, not allowed to cut
+        the stop short, and its error is raised once the arm is at rest.
+        """
+        observers, failure = list(self.observers), None
+        limit = tick + round(WIND_DOWN_S * 1e9 / self.period_ns)
+        try:
+            while not self.supervisor.at_rest and tick < limit:
+                scheduled = start_ns + tick * self.period_ns
+                self.clock.sleep_until(scheduled)
+                state = self.driver.read_state()
+                approved = self.supervisor.continue_stop(state, tick)
+                held = np.append(approved.q, approved.gripper)
+                record = TickRecord(tick, (scheduled - start_ns) / 1e9, state, Proposal(held, stale=True), approved)
+                for observer in list(observers):
+                    try:
+                        observer.on_tick(record)
+                    except Exception as err:  # noqa: BLE001 - re-raised below, after the stop
+                        observers.remove(observer)
+                        failure = failure or err
+                tick += 1
+        except KeyboardInterrupt:
+            self.supervisor.estop(tick, "second interrupt (Ctrl-C) during the controlled stop")
+        except DriverFault as err:
+            self.supervisor.driver_failed(tick, err)
+            raise
+        if failure is not None:
+            raise failure
+        return tick, state

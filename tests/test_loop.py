@@ -87,7 +87,7 @@ def test_a_crashing_source_stops_the_arm_and_the_error_propagates(arm):
     assert "policy crashed" in supervisor.events[-1].reason
     held = twin.servo.reference.copy()
     twin.step_to(twin.time + 0.5)
-    np.testing.assert_allclose(twin.servo.reference, held)  # holding, not drifting on
+    np.testing.assert_allclose(twin.servo.reference, held, atol=1e-6)  # holding at the end of the controlled stop
 
 
 def test_nan_proposal_holds_the_last_approved_target(arm):
