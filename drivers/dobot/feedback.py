@@ -127,6 +127,16 @@ def check(buffer) -> str | None:
     return None
 
 
+def find_test_value(buffer: bytes | bytearray, start: int, end: int) -> int | None:
+    """First packet start p >= start whose TestValue (at p + 48) lies in buffer[:end], whatever its MessageSize.
+
+    Inside a whole packet no TestValue can appear except at offset 48: one elsewhere means this packet was cut short
+    and another (possibly damaged) one began.
+    """
+    found = buffer.find(_TEST_BYTES, start + TEST_VALUE_OFFSET, end)
+    return None if found < 0 else found - TEST_VALUE_OFFSET
+
+
 def find_header(buffer: bytes | bytearray, start: int, end: int) -> int | None:
     """First offset p in [start, end - HEADER_SIZE] where a packet header (MessageSize + TestValue) begins."""
     position = start + TEST_VALUE_OFFSET

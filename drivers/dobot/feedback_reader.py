@@ -168,17 +168,21 @@ class FeedbackReader:
     def _packet_complete(self) -> None:
         buf = self._buf
         reason = feedback.check(buf)
-        inner = feedback.find_header(buf, 1, feedback.PACKET_SIZE)
-        if reason is None and inner is None:
-            self._publish()
-            self._fill, self._aligned = 0, True
+        if reason is None:
+            cut = feedback.find_test_value(buf, 1, feedback.PACKET_SIZE)
+            if cut is None:
+                self._publish()
+                self._fill, self._aligned = 0, True
+                return
+            self._problem("truncated", f"packet cut short after {cut} bytes")  # another one began inside it
+            self._shift(cut)
+            self._aligned = True
             return
-        if inner is not None:  # the next packet starts inside this one: this one was cut short (or misaligned)
-            if reason is None:
-                self._problem("truncated", f"packet cut short after {inner} bytes")
-            elif self._aligned:
+        inner = feedback.find_header(buf, 1, feedback.PACKET_SIZE)
+        if inner is not None:  # a whole header further on: skip to it
+            if self._aligned:
                 self._problem("corrupt", reason)
-            if not self._aligned:
+            else:
                 self._problem("resyncs", f"realigned after skipping to offset {inner}")
             self._shift(inner)
             self._aligned = True
