@@ -61,7 +61,7 @@ def _bowl_button_task(name: str, cycles: int, words: str) -> TaskSpec:
 
 # --- R2: mango weighing ----------------------------------------------------------------------------------------
 _MANGO_REGIONS = {
-    "mango": Region(x=(0.40, 0.50), y=(0.02, 0.10), yaw=(-0.3, 0.3)),
+    "mango": Region(x=(0.40, 0.50), y=(0.04, 0.10), yaw=(np.pi / 2 - 0.3, np.pi / 2 + 0.3)),  # long axis along y
     "scale": Region(x=(0.42, 0.50), y=(-0.14, -0.08)),
     "basket": Region(x=(0.40, 0.50), y=(-0.36, -0.30)),
 }

@@ -36,7 +36,7 @@ SCALE_STIFFNESS = 3000.0  # N/m
 BASKET_HALF = 0.07
 BASKET_WALL_HEIGHT = 0.05
 # Mango: an ellipsoid drawn over a box core, grasped across its 5.4 cm width.
-MANGO_HALF = (0.040, 0.027, 0.024)
+MANGO_HALF = (0.040, 0.027, 0.027)
 MANGO_MASS = 0.15
 
 ASSETS = """
