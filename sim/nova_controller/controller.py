@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -69,6 +70,7 @@ class NovaController:
         self.hooks = ControllerHooks(self)
         self.servo_timer = ServoTimer()
         self.commands_seen: dict[str, int] = {}
+        self.servoj_log: deque[tuple[int, bool]] = deque(maxlen=1 << 16)  # (arrival ns, accepted) of every ServoJ
         self.late_cycles = 0
         self.packet = feedback.new_packet()
         self.packet["cr_robot_type"] = self.spec.robot_type_code
@@ -115,6 +117,8 @@ class NovaController:
             outcome = self.handler.handle(text)
             key = text.partition("(")[0].strip().lower()
             self.commands_seen[key] = self.commands_seen.get(key, 0) + 1
+            if key == "servoj":
+                self.servoj_log.append((time.monotonic_ns(), outcome.servo))
             if outcome.servo:
                 self.servo_timer.servo_received(time.monotonic_ns())
             elif key in ("stop", "disablerobot", "emergencystop"):

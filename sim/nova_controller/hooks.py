@@ -23,6 +23,7 @@ class ControllerHooks:
         self._pending: list[str] = []
         self._stall_until_ns = 0
         self._corrupt: list[str] = []
+        self.applied_ns: dict[str, int] = {}  # when each kind of event last took effect (monotonic ns)
         self.stalled_packets = 0  # packets not sent during stalls
         self.corrupted_packets = 0
 
@@ -50,6 +51,7 @@ class ControllerHooks:
             events, self._pending = self._pending, []
         c = self._controller
         for event in events:
+            self.applied_ns[event] = time.monotonic_ns()
             if event == "press_estop":
                 press_estop(c.state, c.arm, c.arm.time, button=True)
                 c.servo_timer.stream_ended()

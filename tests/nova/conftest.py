@@ -24,8 +24,9 @@ def controller():
 @pytest.fixture
 def nova_config(controller):
     def make(**changes) -> NovaConfig:
-        return NovaConfig(host=LOOPBACK, dashboard_port=controller.dashboard_port,
-                          feedback_port=controller.feedback_port, enable_timeout_s=3.0, **changes)
+        settings = dict(host=LOOPBACK, dashboard_port=controller.dashboard_port,
+                        feedback_port=controller.feedback_port, enable_timeout_s=3.0)
+        return NovaConfig(**{**settings, **changes})
 
     return make
 
