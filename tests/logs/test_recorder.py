@@ -143,7 +143,8 @@ def test_a_fault_mid_episode_leaves_a_readable_log_up_to_the_fault(tmp_path, rec
         record(tmp_path / "e.mcap", ticks=100, source=Crash())
     reader = LogReader(tmp_path / "e.mcap")
     ticks = [reader.decode(m)["tick"] for m in reader.messages([schemas.SERVO])]
-    assert ticks == list(range(40)) and reader.complete
+    assert ticks == list(range(40)), ticks
+    assert reader.complete, reader.problem
     assert reader.metadata["outcome"]["error"] == "aborted"
 
 
