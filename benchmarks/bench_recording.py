@@ -85,14 +85,18 @@ class CameraThread:
         self._thread.join()
 
 
-def render_frames(arm, width, height, count=8):
-    """Real twin images of the arm in `count` poses (rendered once, then cycled by the camera threads)."""
+def render_frames(arm, width, height, noise, count=8):
+    """Twin images of the arm in `count` poses (rendered once, cycled by the camera threads), with Gaussian sensor
+    noise of `noise` grey levels so JPEG sizes and encoding costs resemble a real camera's."""
     twin = Twin(arm)
     frames = []
     with CameraRig(twin.model, arm.cameras, width, height) as rig:
         for k in range(count):
             twin.reset(arm.home + 0.3 * np.sin(k) * np.ones(6), 1.0)
-            frames.append(rig.render(twin.data))
+            images = rig.render(twin.data)
+            rng = np.random.default_rng(k)
+            frames.append({cam: np.clip(image + rng.normal(0, noise, image.shape), 0, 255).astype(np.uint8)
+                           for cam, image in images.items()})
     return frames
 
 
@@ -127,10 +131,12 @@ def main(argv=None) -> int:
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--height", type=int, default=480)
     parser.add_argument("--fps", type=float, default=30.0, help="frames per second per camera (default 30)")
+    parser.add_argument("--noise", type=float, default=3.0, help="sensor noise in grey levels (default 3; 0 = the "
+                        "clean render, which JPEG compresses far better than a real camera image)")
     parser.add_argument("--arm", default="nova5")
     args = parser.parse_args(argv)
     arm = arm_spec(args.arm)
-    frames = render_frames(arm, args.width, args.height)
+    frames = render_frames(arm, args.width, args.height, args.noise)
     load_before = os.getloadavg()
     base, _, base_cpu, _, _ = phase(arm, args.seconds, frames, args.fps)
     with tempfile.TemporaryDirectory() as folder:
@@ -143,7 +149,7 @@ def main(argv=None) -> int:
     print(f"load average before {load_before[0]:.2f}, after {load_after[0]:.2f} (2 cores; others share them)")
     print(f"recorded {args.seconds:.0f} s: {rec.ticks} ticks at 125 Hz, {images} frames "
           f"({2 * args.width}x{args.height} total per pair at {args.fps:.0f} fps), {stats.total} messages, "
-          f"{stats.dropped} dropped, {size_mb / wall:.2f} MB/s to disk")
+          f"{stats.dropped} dropped, {size_mb / wall:.2f} MB/s to disk (sensor noise {args.noise:g})")
     print(f"writer thread: {stats.writer_cpu_s / wall:.1%} of one core "
           f"({stats.writer_cpu_s / max(images, 1) * 1e3:.2f} ms per frame incl. its share of ticks)")
     print(f"process CPU: baseline {base_cpu:.1%}, recording {rec_cpu:.1%} of one core "

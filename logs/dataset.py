@@ -68,6 +68,8 @@ class Dataset:
     def add(self, log: Path | str) -> EpisodeEntry:
         """Index one log (copied into episodes/ if it lives elsewhere); returns its entry."""
         log = Path(log)
+        if not log.is_file():
+            raise ConfigError(str(log), "log file not found", "pass the path of an .mcap log")
         target = self.new_log_path()
         if log.resolve() != target.resolve():
             if log.resolve().parent == (self.root / "episodes").resolve():
