@@ -35,15 +35,26 @@ def share(base_cfg, plugin_cfg, device: str) -> tuple[int, int]:
         return ActMem(base, plugin_cfg).parameter_counts()
 
 
-def timed(fn, repeats: int) -> float:
-    """Median seconds per call, after two warm-up calls."""
-    fn(), fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+def timed(fns: dict[str, callable], repeats: int) -> dict[str, list[float]]:
+    """Seconds per call of each function, INTERLEAVED (a, b, a, b, ...) so that load from other processes hits
+    all of them alike; two warm-up rounds first."""
+    times = {name: [] for name in fns}
+    for round_ in range(repeats + 2):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            if round_ >= 2:
+                times[name].append(time.perf_counter() - start)
+    return times
+
+
+def ratio(times: dict[str, list[float]], a: str, b: str) -> float:
+    """Median over rounds of time(a) / time(b), the paired figure."""
+    return statistics.median(x / y for x, y in zip(times[a], times[b]))
+
+
+def ms(times: list[float]) -> str:
+    return f"{1e3 * statistics.median(times):.2f} ms"
 
 
 def unit_norm(object_dim: int) -> Normalization:
@@ -53,7 +64,7 @@ def unit_norm(object_dim: int) -> Normalization:
     return Normalization(unit(7), unit(7), unit(object_dim) if object_dim else None)
 
 
-def chunk_costs(obs_mode: str, repeats: int) -> dict[str, float]:
+def chunk_costs(obs_mode: str, repeats: int) -> dict[str, list[float]]:
     object_dim = 12 if obs_mode == "lowdim" else 0
     cfg = base_preset("small", obs_mode=obs_mode, object_dim=object_dim)
     torch.manual_seed(0)
@@ -65,31 +76,32 @@ def chunk_costs(obs_mode: str, repeats: int) -> dict[str, float]:
                       instruction="press the button three times",
                       objects=np.zeros(object_dim, np.float32) if object_dim else None)
     block, mask = np.zeros((cfg.exec_steps, 7), np.float32), np.ones(cfg.exec_steps, bool)
-    out = {}
+    fns = {}
     for name, p in (("base", None), ("actmem", plugin)):
         runner = PolicyRunner(base, unit_norm(object_dim), p)
         runner.reset(obs.instruction)
 
-        def act_only() -> None:
+        def act(runner=runner) -> None:
             runner.act(obs)
-            runner._awaiting_feed = False  # time act() alone: skip the protocol's feed in this loop
+            runner.feed_executed(block, np.zeros_like(mask))  # nothing executed: the memory is left as it is
 
-        def act_and_feed() -> None:
+        def feed(runner=runner) -> None:
             runner.act(obs)
             runner.feed_executed(block, mask)
 
-        out[f"{name}_act"] = timed(act_only, repeats)
-        out[f"{name}_cycle"] = timed(act_and_feed, repeats)
-    return out
+        fns[f"{name}_act"], fns[f"{name}_cycle"] = act, feed
+    return timed(fns, repeats)
 
 
-def memory_costs(history_blocks: tuple[int, ...], repeats: int) -> dict[int, float]:
+def memory_costs(history_blocks: tuple[int, ...], repeats: int) -> dict[str, list[float]]:
     cfg, pcfg = base_preset("small"), plugin_preset("small")
     torch.manual_seed(0)
     memory = ActMem(FlowVLA(cfg), pcfg).memory.eval()
     s = cfg.exec_steps
     g = torch.Generator().manual_seed(0)
-    out = {}
+    block = torch.randn(1, s, 7, generator=g)
+    mask = torch.ones(1, s, dtype=torch.bool)
+    fns = {}
     with torch.inference_mode():
         for blocks in history_blocks:
             state = memory.init_state(1, torch.float32, "cpu")
@@ -98,10 +110,8 @@ def memory_costs(history_blocks: tuple[int, ...], repeats: int) -> dict[int, flo
                 n = min(1000, blocks - done)
                 _, state = memory(torch.randn(1, n * s, 7, generator=g), state)
                 done += n
-            block = torch.randn(1, s, 7, generator=g)
-            mask = torch.ones(1, s, dtype=torch.bool)
-            out[blocks] = timed(lambda: memory.update(state, block, mask), repeats)
-    return out
+            fns[str(blocks)] = lambda state=state: memory(block, state, mask)
+        return timed(fns, repeats)
 
 
 def main() -> int:
@@ -126,16 +136,17 @@ def main() -> int:
           f"{base / 1e3:.0f}k = {100 * extra / base:.1f}%  (a tiny VLM: the copied AE layers weigh more)")
 
     print("\n2. time per chunk, PolicyRunner on the 'small' config (n = 10 Euler steps, r = 0.4: 4 PAE + 6 AE)")
+    print("   act: act() (+ a fully masked feed, which leaves the memory alone); cycle: act() + feed_executed(block)")
     for mode in ("lowdim", "images"):
-        c = chunk_costs(mode, args.repeats)
-        print(f"  {mode:6s}: base act {1e3 * c['base_act']:.2f} ms, ActMem act {1e3 * c['actmem_act']:.2f} ms "
-              f"(x{c['actmem_act'] / c['base_act']:.3f}); with feed_executed: base {1e3 * c['base_cycle']:.2f} ms, "
-              f"ActMem {1e3 * c['actmem_cycle']:.2f} ms (x{c['actmem_cycle'] / c['base_cycle']:.3f})")
+        t = chunk_costs(mode, args.repeats)
+        print(f"  {mode:6s}: act: base {ms(t['base_act'])}, ActMem {ms(t['actmem_act'])} "
+              f"(x{ratio(t, 'actmem_act', 'base_act'):.3f}); cycle: base {ms(t['base_cycle'])}, "
+              f"ActMem {ms(t['actmem_cycle'])} (x{ratio(t, 'actmem_cycle', 'base_cycle'):.3f})")
 
-    print("\n3. memory update (one executed block of s = 10 actions, recurrent step form)")
-    m = memory_costs((10, 10_000), args.repeats)
-    print(f"  after 10 blocks: {1e3 * m[10]:.3f} ms; after 10,000 blocks: {1e3 * m[10_000]:.3f} ms "
-          f"(ratio {m[10_000] / m[10]:.3f})")
+    print("\n3. memory update (one executed block of s = 10 actions continuing the carried state, d_m = 128, N = 2)")
+    t = memory_costs((10, 10_000), args.repeats)
+    print(f"  after 10 blocks: {ms(t['10'])}; after 10,000 blocks: {ms(t['10000'])} "
+          f"(x{ratio(t, '10000', '10'):.3f})")
     return 0
 
 

@@ -43,6 +43,7 @@ def ssd_chunked(
     Returns y (B, T, H, P) and the final state (B, H, P, N). T is padded with no-op steps to a chunk multiple.
     """
     batch, length = x.shape[:2]
+    chunk = min(chunk, length)  # a short block is one chunk (any chunk length gives the same result)
     pad = (-length) % chunk
     if pad:
         x, b, c = (F.pad(t, (0, 0, 0, 0, 0, pad)) for t in (x, b, c))

@@ -120,9 +120,9 @@ class PolicyRunner:
             raise ObservationError(f"feed_executed mask must be a bool array of shape ({s},), got {got}")
         if not np.all(np.isfinite(block[mask])):
             raise ObservationError("feed_executed block has NaN or inf in a valid (mask True) row")
-        if self.uses_memory:
+        if self.uses_memory and mask.any():  # a fully masked block changes nothing: skip the work
             clean = np.where(mask[:, None], block, 0.0)
             x = self.transforms.actions_in(clean, dtype=self._param.dtype).to(self._param.device)
             flags = torch.as_tensor(mask, device=self._param.device)
-            self._memory = self.plugin.memory.update(self._memory, x[None], flags[None])
+            _, self._memory = self.plugin.memory(x[None], self._memory, flags[None])
         self._awaiting_feed = False

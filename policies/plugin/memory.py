@@ -3,8 +3,9 @@
 Actions (normalised, 7-dim) are projected to d_m; pre-norm residual Mamba-2 layers; a final RMSNorm. m_t is the
 output at the last VALID action fed so far (the recurrent state already summarises everything before it, so the
 freshest read-out is used rather than a pooled one); before any action m_t = 0. Training runs the chunked form
-over whole episodes; inference feeds one block at a time with the recurrent step, at a cost independent of how
-long the episode has run.
+over whole episodes; at inference each executed block continues the carried state, either through the chunked
+form (one call per block: what the runner does, ~2x faster on CPU for s = 10) or action by action through `step`;
+all three give the same m_t and S_t, at a cost per block independent of how long the episode has run.
 """
 
 from __future__ import annotations
@@ -59,16 +60,14 @@ class ExecutionMemory(nn.Module):
             out = torch.where(mask[..., None], out, 0.0)
         return out, MemoryState(tuple(new_layers), self._last_valid(out, mask, state.m))
 
-    def update(self, state: MemoryState, block: torch.Tensor, mask: torch.Tensor) -> MemoryState:
-        """Recurrent form: feed one executed block (B, s, 7), mask (B, s), one step at a time."""
-        layers, m = list(state.layers), state.m
-        for t in range(block.shape[1]):
-            h = self.in_proj(block[:, t])
-            for i, (norm, mixer) in enumerate(zip(self.norms, self.mixers, strict=True)):
-                y, layers[i] = mixer.step(norm(h), layers[i], mask[:, t])
-                h = h + y
-            m = torch.where(mask[:, t, None], self.out_norm(h), m)
-        return MemoryState(tuple(layers), m)
+    def step(self, state: MemoryState, action: torch.Tensor, valid: torch.Tensor) -> MemoryState:
+        """Recurrent form: one executed action (B, 7); where valid (B,) is False nothing changes."""
+        layers, h = [], self.in_proj(action)
+        for norm, mixer, layer_state in zip(self.norms, self.mixers, state.layers, strict=True):
+            y, layer_state = mixer.step(norm(h), layer_state, valid)
+            h = h + y
+            layers.append(layer_state)
+        return MemoryState(tuple(layers), torch.where(valid[:, None], self.out_norm(h), state.m))
 
     @staticmethod
     def _last_valid(out: torch.Tensor, mask: torch.Tensor | None, previous: torch.Tensor) -> torch.Tensor:

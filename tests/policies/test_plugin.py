@@ -165,22 +165,27 @@ def test_paper_shape_plugin_is_the_papers_size():
     assert 0.03 < extra / (total + 0.43e9 + 257_152 * 2048) < 0.05
 
 
-def test_memory_chunked_history_equals_block_by_block_updates():
+def test_memory_whole_history_equals_blocks_equals_steps():
+    """Training (one pass over the episode), the runner (block by block) and streaming (action by action) agree."""
     torch.manual_seed(0)
     plugin = ActMem(FlowVLA(base_preset("toy")), plugin_cfg()).double()
     memory = plugin.memory
     blocks = torch.randn(2, 5, 4, 7, dtype=torch.float64)
     mask = torch.ones(2, 5, 4, dtype=torch.bool)
     mask[1, 4, 2:] = False  # the last block cut short
-    state = memory.init_state(2, torch.float64, blocks.device)
+    by_block = by_step = memory.init_state(2, torch.float64, blocks.device)
     for i in range(5):
-        state = memory.update(state, blocks[:, i], mask[:, i])
+        _, by_block = memory(blocks[:, i], by_block, mask[:, i])
+        for j in range(4):
+            by_step = memory.step(by_step, blocks[:, i, j], mask[:, i, j])
     _, whole = memory(blocks.flatten(1, 2), memory.init_state(2, torch.float64, blocks.device), mask.flatten(1, 2))
-    assert torch.allclose(state.m, whole.m, atol=1e-12)
-    for a, b in zip(state.layers, whole.layers):
-        assert torch.allclose(a.ssm, b.ssm, atol=1e-12) and torch.allclose(a.conv, b.conv, atol=1e-12)
-    empty = memory.update(state, blocks[:, 0], torch.zeros(2, 4, dtype=torch.bool))
-    assert torch.equal(empty.m, state.m)
+    for state in (by_block, by_step):
+        assert torch.allclose(state.m, whole.m, atol=1e-12)
+        for a, b in zip(state.layers, whole.layers):
+            assert torch.allclose(a.ssm, b.ssm, atol=1e-12) and torch.allclose(a.conv, b.conv, atol=1e-12)
+    _, empty = memory(blocks[:, 0], whole, torch.zeros(2, 4, dtype=torch.bool))
+    assert torch.equal(empty.m, whole.m)
+    assert not torch.allclose(memory(blocks[:, 0], whole)[1].m, whole.m)
 
 
 @pytest.mark.parametrize("r, steps", [(0.0, 0), (0.05, 1), (0.3, 3), (0.35, 4), (0.4, 4), (0.6, 6), (1.0, 10)])

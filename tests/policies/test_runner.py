@@ -96,8 +96,7 @@ def test_memory_comes_only_from_the_fed_blocks(parts):
     for runner in (a, b):
         runner.feed_executed(block(5), FULL)
     assert torch.equal(a._memory.m, b._memory.m)  # ...same memory: only the fed block counts
-    want = plugin.memory.update(plugin.memory.init_state(1, torch.float32, "cpu"),
-                                a.transforms.actions_in(block(5))[None], torch.ones(1, 4, dtype=torch.bool))
+    _, want = plugin.memory(a.transforms.actions_in(block(5))[None], plugin.memory.init_state(1, torch.float32, "cpu"))
     assert torch.allclose(a._memory.m, want.m)
 
 
