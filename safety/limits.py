@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 POSITION, VELOCITY, ACCELERATION = 1, 2, 4  # bits of what `MotionLimiter.shape` had to limit
+GRIPPER, BRAKING = 8, 16  # the supervisor's own: gripper outside [0, 1]; braking early for a joint limit
 
 
 class MotionLimiter:
@@ -24,11 +25,13 @@ class MotionLimiter:
         self.v_max, self.a_max, self.dt = np.array(v_max, dtype=float), np.array(a_max, dtype=float), dt
         self.brake_a = np.array(brake_a, dtype=float)  # the controlled stop's deceleration and jerk
         # Braking allowance: one tick of reaction plus the jerk-limited swing of acceleration from +a to -a.
-        self._lead = dt + (self.a_max + self.brake_a) / np.asarray(brake_j, dtype=float)
+        self._jerk = np.array(brake_j, dtype=float)
+        self._lead = dt + (self.a_max + self.brake_a) / self._jerk
         self._v = np.zeros_like(self.v_max)
         self._bound = np.zeros_like(self.v_max)
         self._tmp = np.zeros_like(self.v_max)
         self._lag = np.zeros_like(self.v_max)
+        self._accel_down = np.zeros_like(self.v_max)
 
     def braking_speed(self, distance: np.ndarray, out: np.ndarray, lead: np.ndarray | float | None = None,
                       a: np.ndarray | None = None) -> np.ndarray:
@@ -70,9 +73,16 @@ class MotionLimiter:
         closing += tmp
         np.minimum(v, closing, out=v, where=lag > 0)
         np.maximum(v, closing, out=v, where=lag < 0)
-        np.multiply(self.a_max, dt, out=bound)
-        np.subtract(v_prev, bound, out=tmp)
-        np.add(v_prev, bound, out=bound)
+        # Acceleration limit, tightened near the velocity limit so that the jerk-limited stop's velocity hump
+        # (a^2 / 2j) stays under it: a <= j(-dt + sqrt(dt^2 + 2 (v_max - v) / j)), the braking formula again.
+        np.subtract(self.v_max, v_prev, out=tmp)
+        np.minimum(self.braking_speed(tmp, bound, dt, self._jerk), self.a_max, out=bound)
+        np.add(self.v_max, v_prev, out=tmp)
+        np.minimum(self.braking_speed(tmp, self._accel_down, dt, self._jerk), self.a_max, out=self._accel_down)
+        bound *= dt
+        bound += v_prev
+        np.multiply(self._accel_down, -dt, out=tmp)
+        tmp += v_prev
         if np.any(v < tmp - 1e-12) or np.any(v > bound + 1e-12):
             flags |= ACCELERATION
             np.clip(v, tmp, bound, out=v)
@@ -87,9 +97,9 @@ class MotionLimiter:
         return flags
 
 
-def describe_flags(flags: int, q_des: np.ndarray, q_low: np.ndarray, q_high: np.ndarray) -> str:
+def describe_flags(flags: int, target: np.ndarray, q_low: np.ndarray, q_high: np.ndarray, braking: str = "") -> str:
     """Words for an event: which limits bound, naming the joints whose targets were out of range."""
-    parts = []
+    q_des, parts = target[: len(q_low)], []
     if flags & POSITION:
         joints = [str(i + 1) for i in np.flatnonzero((q_des < q_low) | (q_des > q_high))]
         parts.append(f"target beyond the joint limits (with margin) on joint {', '.join(joints)}")
@@ -97,4 +107,8 @@ def describe_flags(flags: int, q_des: np.ndarray, q_low: np.ndarray, q_high: np.
         parts.append("step beyond the velocity limit")
     if flags & ACCELERATION:
         parts.append("change of speed beyond the acceleration limit")
+    if flags & GRIPPER:
+        parts.append(f"gripper opening {target[len(q_low)]:.3f} outside [0, 1]")
+    if flags & BRAKING:
+        parts.append(f"braking early: the stopping path would cross the limit of {braking}")
     return "; ".join(parts) + "; limited"

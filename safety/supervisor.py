@@ -22,7 +22,7 @@ from safety.approval import ApprovedTarget, seal_target
 from safety.config import SafetyConfig
 from safety.envelope import Envelope
 from safety.events import SafetyEvent, SafetyState
-from safety.limits import MotionLimiter, describe_flags
+from safety.limits import BRAKING, GRIPPER, MotionLimiter, describe_flags
 from safety.stopping import StopPlan
 from safety.watchdog import FeedbackWatchdog, PolicyWatchdog
 from stack.description import ArmSpec
@@ -62,7 +62,8 @@ class SafetySupervisor:
         self._x = np.zeros(n)  # the last proposed joint target
         self._pose, self._nearest_pose = np.zeros(n), np.zeros(n)
         self._nearest_gripper = 1.0
-        self._stopping = False
+        self._stopping = False  # streaming self._stop: a protective stop, or a soft one (stale policy, joint limit)
+        self._policy_stale = False
         self._stop_t = 0.0
         self._driver_lost = False
         self._requested_reduced: str | None = None
@@ -70,7 +71,7 @@ class SafetySupervisor:
         self._recover_ticks = math.ceil(_RECOVER_S / dt)
         self._ramp_ticks = round(config.stop.ramp_in_s / dt)
         self._ramp_start = 0
-        self._clamping = False
+        self._clamps = 0  # the kinds of limiting seen in the current run of limited ticks
         self._last_state: RobotState | None = None
         self._boundary = math.inf
 
@@ -99,12 +100,15 @@ class SafetySupervisor:
             return self._stop_now(tick, state, f"policy stale for {self.policy.stale_ticks * self.servo_period:.3f} s "
                                                "(no new chunk); holding")
         if proposal.stale:
-            if not self._stopping:
-                self._begin_stop()
+            self._x[:] = np.asarray(proposal.target, dtype=float)[: self.arm.dof]
+            if not self._policy_stale:
+                self._policy_stale = True
+                if not self._stopping:
+                    self._begin_stop()
                 self._event(tick, "policy_stale", "the source has no fresh plan; decelerating to a hold")
             return self._stop_step(tick, state)
-        if self._stopping:
-            self._stopping = False
+        if self._policy_stale:
+            self._policy_stale = False
             self._event(tick, "policy_fresh", "fresh plan again; moving on from the commanded state")
         return self._approve(proposal, tick, state)
 
@@ -201,7 +205,8 @@ class SafetySupervisor:
         self._x[:] = state.q
         self._v[:] = 0.0
         self._a[:] = 0.0
-        self._stopping = self._driver_lost = self._clamping = False
+        self._stopping = self._driver_lost = self._policy_stale = False
+        self._clamps = 0
         self._ramp_start = tick
         self.policy.restart()
         self.feedback.restart()
@@ -241,30 +246,40 @@ class SafetySupervisor:
         flags = self.limiter.shape(target[:dof], self._q, self._v, self._x, self._speed_scale(tick), self._cand)
         self._x[:] = target[:dof]
         gripper = min(max(float(target[dof]), 0.0), 1.0)
-        if (flags or gripper != target[dof]) and not self._clamping:
-            words = describe_flags(flags, target[:dof], self.q_low, self.q_high) if flags else "limited"
-            if gripper != target[dof]:
-                words = f"gripper opening {target[dof]:.3f} outside [0, 1]; " + words
-            self._event(tick, "clamped", words)
-        self._clamping = bool(flags) or gripper != target[dof]
         np.subtract(self._cand, self._q, out=self._cand_v)
         self._cand_v /= dt
         np.subtract(self._cand_v, self._v, out=self._cand_a)
         self._cand_a /= dt
+        self._probe.plan(self._cand, self._cand_v, self._cand_a)
+        crossing = self._stop_crosses_limits()
+        flags |= (GRIPPER if gripper != target[dof] else 0) | (BRAKING if crossing else 0)
+        new = flags & ~self._clamps
+        if new:  # one event per kind of limiting in a run of limited ticks, not one per tick
+            self._event(tick, "clamped", describe_flags(new, target, self.q_low, self.q_high, crossing))
+        self._clamps = self._clamps | flags if flags else 0
+        if crossing:
+            # Brake along the stop already checked from the last target; shaping resumes once a target fits again.
+            if not self._stopping:
+                self._begin_stop()
+            return self._stop_step(tick, state)
         breach = self._check_ahead(gripper, proposal.lookahead, tick)
         if breach:
             return self._stop_now(tick, state, breach)
+        self._stopping = False  # a soft stop (joint limit) ends when a target fits again
         self._update_speed_state(tick)
         return self._send(self._cand, self._cand_v, self._cand_a, gripper, tick, state)
 
-    def _check_ahead(self, gripper: float, lookahead: np.ndarray | None, tick: int) -> str:
-        """Check the candidate, its stopping path and the planned lookahead; words for the first breach, or ''."""
+    def _stop_crosses_limits(self) -> str:
         probe = self._probe
-        probe.plan(self._cand, self._cand_v, self._cand_a)
         crossing = (probe.low < self.q_low - _LIMIT_TOLERANCE) | (probe.high > self.q_high + _LIMIT_TOLERANCE)
-        if np.any(crossing):
-            joints = ", ".join(str(i + 1) for i in np.flatnonzero(crossing))
-            return f"the stopping path from this target would cross the limit of joint {joints}"
+        if not np.any(crossing):
+            return ""
+        return "joint " + ", ".join(str(i + 1) for i in np.flatnonzero(crossing))
+
+    def _check_ahead(self, gripper: float, lookahead: np.ndarray | None, tick: int) -> str:
+        """Check the candidate, its stopping path (planned in the probe) and the planned lookahead; words for the
+        first breach, or ''."""
+        probe = self._probe
         self._boundary = math.inf
         n = self.config.collision.stop_path_checks if probe.duration > 0 else 0
         for k in range(n + 1):
@@ -327,7 +342,6 @@ class SafetySupervisor:
         self._stop.plan(self._q, self._v, self._a)
         self._stop_t = 0.0
         self._stopping = self._stop.duration > 0
-        self._x[:] = self._stop.end  # a source resuming after the stop is tracked from where the stop ends
 
     def _stop_now(self, tick: int, state: RobotState, reason: str) -> ApprovedTarget:
         self.protective_stop(tick, reason)
