@@ -39,6 +39,9 @@ class ControllerConfig:
     power_on_s: float = 10.0  # PowerOn until the arm is ready (the real controller needs about 10 s)
     enable_s: float = 0.5  # EnableRobot until ENABLE (brakes released)
     start_powered: bool = True
+    # Test-only: physics advances one period per accepted ServoJ instead of with the wall clock, so a run through
+    # the protocol can be compared with the direct twin exactly, whatever the machine's load. Not how a Nova works.
+    lockstep: bool = False
     twin: TwinConfig = field(default_factory=TwinConfig)
 
     def __post_init__(self):
@@ -65,8 +68,7 @@ class NovaController:
         self.arm = EmulatedArm(self.spec, config.twin)
         self.state = ControllerState(powered=config.start_powered)
         self.lock = threading.Lock()
-        self.handler = CommandHandler(self.state, self.arm, lambda: self.arm.time, config.power_on_s,
-                                      config.enable_s)
+        self.handler = CommandHandler(self.state, self.arm, time.monotonic, config.power_on_s, config.enable_s)
         self.hooks = ControllerHooks(self)
         self.servo_timer = ServoTimer()
         self.commands_seen: dict[str, int] = {}
@@ -82,6 +84,7 @@ class NovaController:
         self._thread = threading.Thread(target=self._run, name="nova-controller-cycle", daemon=True)
         self._had_contact = False
         self._start_ns = 0
+        self.lockstep_trajectory: list[np.ndarray] = []  # lockstep only: joint positions after each ServoJ's period
 
     @property
     def dashboard_port(self) -> int:
@@ -121,6 +124,9 @@ class NovaController:
                 self.servoj_log.append((time.monotonic_ns(), outcome.servo))
             if outcome.servo:
                 self.servo_timer.servo_received(time.monotonic_ns())
+                if self.config.lockstep:
+                    self._physics(self.arm.time + self.config.period_s)
+                    self.lockstep_trajectory.append(self.arm.twin.joint_positions())
             elif key in ("stop", "disablerobot", "emergencystop"):
                 self.servo_timer.stream_ended()
             if outcome.wait is None:
@@ -156,20 +162,32 @@ class NovaController:
                     start = time.monotonic_ns() - k * period_ns
             with self.lock:
                 self.hooks.apply_pending()
-                self._update(self.arm.time + self.config.period_s)
+                self._timers(time.monotonic())
+                if not self.config.lockstep:
+                    self._physics(self.arm.time + self.config.period_s)
                 data = self._packet_bytes()
             data = self.hooks.feedback_filter(data)
             if data:
                 self.servo_timer.packet_sent(time.monotonic_ns())
                 self.feedback.broadcast(data)
 
-    def _update(self, t: float) -> None:
-        state, arm = self.state, self.arm
-        if state.powering_until is not None and t >= state.powering_until:
+    def _timers(self, now: float) -> None:
+        """Wall-clock timers: PowerOn and EnableRobot completing, the e-stop power-off rule."""
+        state = self.state
+        if state.powering_until is not None and now >= state.powering_until:
             state.powered, state.powering_until = True, None
-        if state.enabling_until is not None and t >= state.enabling_until:
+        if state.enabling_until is not None and now >= state.enabling_until:
             state.enabled, state.enabling_until = True, None
-            arm.servo_on()
+            self.arm.servo_on()
+        if state.estop_since is not None and now - state.estop_since >= ESTOP_POWER_OFF_S:
+            if state.moving and state.powered:
+                state.powered = False
+                state.error = "powered off: the arm had not stopped 500 ms after the e-stop"
+            state.estop_since = None
+
+    def _physics(self, t: float) -> None:
+        """Physics to sim time `t` (one period on), then what the controller sees in it: queue, motion, contact."""
+        state, arm = self.state, self.arm
         arm.step_to(t, self.config.period_s, run_queue=state.enabled and not state.paused and not state.in_error)
         state.running = bool(arm.queue)
         move_id = arm.current_move_id()
@@ -180,11 +198,6 @@ class NovaController:
         if contact and not self._had_contact and state.enabled and not state.in_error:
             self.collide()
         self._had_contact = contact
-        if state.estop_since is not None and t - state.estop_since >= ESTOP_POWER_OFF_S:
-            if state.moving and state.powered:
-                state.powered = False
-                state.error = "powered off: the arm had not stopped 500 ms after the e-stop"
-            state.estop_since = None
 
     def collide(self) -> None:
         """Collision detection fired (or a test injected it): halt, COLLISION mode until ClearError."""

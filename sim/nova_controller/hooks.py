@@ -53,7 +53,7 @@ class ControllerHooks:
         for event in events:
             self.applied_ns[event] = time.monotonic_ns()
             if event == "press_estop":
-                press_estop(c.state, c.arm, c.arm.time, button=True)
+                press_estop(c.state, c.arm, time.monotonic(), button=True)
                 c.servo_timer.stream_ended()
             elif event == "release_estop":
                 c.state.estop_button = False
