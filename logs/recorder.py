@@ -237,6 +237,7 @@ class Recorder:
                         self._write(item)
                     except Exception as err:  # noqa: BLE001 - stop writing, keep the servo loop running
                         self.stats.error = f"{type(err).__name__}: {err}"
+                time.sleep(0)  # release the GIL after every item: the servo thread never waits a switch interval
             if self.stats.error is None and time.monotonic() - last_flush >= self.config.flush_period_s:
                 try:
                     self._writer.flush()

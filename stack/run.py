@@ -18,6 +18,7 @@ import numpy as np
 from drivers.base import Driver
 from logs.metadata import EpisodeInfo, new_log_path
 from logs.recorder import Recorder, RecordingStats
+from logs.taps import RecordedChunkSource
 from safety.supervisor import SafetySupervisor
 from stack.config import RunConfig
 from stack.description import ARM_NAMES, ArmSpec, arm_spec
@@ -176,6 +177,8 @@ def _chunk_execution(config: RunConfig, arm: ArmSpec, supervisor: SafetySupervis
     """The scripted motion as chunks (the policy's stand-in) -> ChunkExecutor, with the executed-action tap."""
     ex = config.execution
     source = ScriptedChunkSource(arm, demo_waypoints(arm), ex)
+    if recorder is not None:
+        source = RecordedChunkSource(source, recorder, ex.action_rate_hz)  # every chunk into the log
     feed = InlineChunkFeed(source)  # the twin runs in simulated time; a real policy goes through ThreadedChunkFeed
     on_step = None
     if recorder is not None:

@@ -5,7 +5,9 @@ import subprocess
 import sys
 
 from logs import schemas
+from logs.episode import load_episode
 from logs.reader import LogReader
+from logs.training import training_arrays
 
 
 def _run(*args, cwd):
@@ -28,7 +30,11 @@ def test_main_job_writes_a_log_and_prints_its_path(tmp_path):
     assert sum(counts.values()) == int(match.group(2))
     assert counts[schemas.SERVO] == counts[schemas.JOINT_STATES] == ticks
     assert counts[schemas.camera_topic("head")] == counts[schemas.camera_topic("wrist")] > 0
+    assert counts[schemas.CHUNK] > 0 and counts[schemas.EXECUTED] > counts[schemas.CHUNK]  # chunks and steps
     assert reader.complete
+    arrays = training_arrays(load_episode(path), horizon=4)
+    assert len(arrays["executed"]) == counts[schemas.EXECUTED] == len(arrays["images_head"])
+    assert len(arrays["policy_chunks"]) == counts[schemas.CHUNK]
     assert reader.metadata["outcome"]["finished"] == "True"
     assert reader.metadata["outcome"]["safety_state"] == "normal"
     assert reader.metadata["episode"]["robot"] == "sim"
