@@ -83,7 +83,7 @@ class NovaController:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="nova-controller-cycle", daemon=True)
         self._had_contact = False
-        self._start_ns = 0
+        self._cycles = 0
         self.lockstep_trajectory: list[np.ndarray] = []  # lockstep only: joint positions after each ServoJ's period
 
     @property
@@ -95,7 +95,6 @@ class NovaController:
         return self.feedback.port
 
     def start(self) -> "NovaController":
-        self._start_ns = time.monotonic_ns()
         self.feedback.start()
         self.dashboard.start()
         self._thread.start()
@@ -160,6 +159,7 @@ class NovaController:
                 self.late_cycles += 1
                 if delay < -100 * period_ns:  # far behind (the process was suspended): drop the backlog
                     start = time.monotonic_ns() - k * period_ns
+            self._cycles = k
             with self.lock:
                 self.hooks.apply_pending()
                 self._timers(time.monotonic())
@@ -210,7 +210,7 @@ class NovaController:
         state, p = self.state, self.packet
         p["robot_mode"] = int(state.mode())
         p["time_stamp"] = time.time_ns() // 1_000_000
-        p["run_time"] = (time.monotonic_ns() - self._start_ns) // 1_000_000
+        p["run_time"] = self._cycles * round(self.config.period_s * 1000)  # ms: 8 per cycle, so a gap shows a loss
         p["speed_scaling"] = state.speed_factor / 100.0
         self.arm.fill_motion(p)
         p["enable_status"] = int(state.enabled)

@@ -24,8 +24,10 @@ def controller():
 @pytest.fixture
 def nova_config(controller):
     def make(**changes) -> NovaConfig:
+        # 0.5 s before feedback counts as stalled (default 0.1): other engineers' tests share these 2 cores and can
+        # starve the in-process emulator that long. Tests of the stall itself set their own timeout.
         settings = dict(host=LOOPBACK, dashboard_port=controller.dashboard_port,
-                        feedback_port=controller.feedback_port, enable_timeout_s=3.0)
+                        feedback_port=controller.feedback_port, enable_timeout_s=3.0, feedback_timeout_s=0.5)
         return NovaConfig(**{**settings, **changes})
 
     return make

@@ -10,6 +10,7 @@ import pytest
 
 from drivers.base import Driver, RobotMode
 from drivers.dobot import FeedbackClock, NovaDriver
+from safety.config import SafetyConfig, WatchdogConfig
 from safety.supervisor import SafetySupervisor
 from sim.nova_controller import ControllerConfig, NovaController
 from stack.description import arm_spec
@@ -19,11 +20,12 @@ from stack.motion import ScriptedMotion, Waypoint
 from stack.proposal import Proposal
 
 PERIOD = 0.008
+RELAXED = SafetyConfig(watchdog=WatchdogConfig(feedback_timeout_s=0.5))  # a loaded test machine (see conftest)
 
 
 def episode(driver, arm, offset=0.3, pause_s=0.0):
     """Supervisor + loop paced by the feedback, moving joint 1 by `offset` rad and back."""
-    supervisor = SafetySupervisor(arm, driver, PERIOD)
+    supervisor = SafetySupervisor(arm, driver, PERIOD, RELAXED)
     supervisor.start(driver.read_state())
     out = arm.home + np.array([offset, 0, 0, 0, 0, 0])
     source = ScriptedMotion(arm, [Waypoint(tuple(out), pause_s=pause_s), Waypoint(tuple(arm.home))])

@@ -18,6 +18,7 @@ import numpy as np
 
 from drivers.dobot import FeedbackClock, NovaConfig, NovaDriver
 from logs.episode import load_episode
+from safety.config import SafetyConfig, WatchdogConfig
 from safety.supervisor import SafetySupervisor
 from sim.clock import TwinClock
 from sim.nova_controller import ControllerConfig, NovaController
@@ -28,6 +29,10 @@ from stack.loop import ControlLoop
 from stack.motion import ScriptedMotion, Waypoint
 
 PERIOD = 0.008
+# Feedback watchdogs at 0.5 s (defaults 0.1 s) for both runs alike: the shared 2-core test machine can starve the
+# emulator that long; the defaults are for a real controller.
+RELAXED = SafetyConfig(watchdog=WatchdogConfig(feedback_timeout_s=0.5))
+RELAXED_TOML = "[nova]\nfeedback_timeout_s = 0.5\n[safety.watchdog]\nfeedback_timeout_s = 0.5\n"
 EXACT_RAD = 1e-6
 TUBE_RAD = np.radians(0.25)
 TUBE_TICKS = 25
@@ -49,7 +54,7 @@ def waypoints(arm):
 
 def run(driver, arm, clock):
     recorder = Recorder()
-    supervisor = SafetySupervisor(arm, driver, PERIOD)
+    supervisor = SafetySupervisor(arm, driver, PERIOD, RELAXED)
     supervisor.start(driver.read_state())
     report = ControlLoop(driver, supervisor, ScriptedMotion(arm, waypoints(arm)), clock, 125.0, (recorder,)).run(2000)
     assert report.finished and supervisor.state.value == "normal", supervisor.events
@@ -63,7 +68,8 @@ def test_the_protocol_path_reproduces_the_direct_twin_exactly():
         direct.enable()
         reference = run(direct, arm, TwinClock(twin))
     with NovaController(ControllerConfig(dashboard_port=0, feedback_port=0, enable_s=0.02, lockstep=True)) as c:
-        config = NovaConfig(host="127.0.0.1", dashboard_port=c.dashboard_port, feedback_port=c.feedback_port)
+        config = NovaConfig(host="127.0.0.1", dashboard_port=c.dashboard_port, feedback_port=c.feedback_port,
+                            feedback_timeout_s=0.5)
         with NovaDriver(arm, config) as nova:
             nova.enable()
             streamed = run(nova, arm, FeedbackClock(nova.feedback, PERIOD))
@@ -94,6 +100,8 @@ def _log(directory: Path):
 
 def test_stack_run_on_the_emulator_follows_the_direct_twin(tmp_path):
     python = sys.executable
+    settings = tmp_path / "relaxed.toml"
+    settings.write_text(RELAXED_TOML)
     emulator = subprocess.Popen([python, "-m", "sim.nova_controller", "--dashboard-port", "0", "--feedback-port",
                                  "0", "--enable-s", "0.05"], stdout=subprocess.PIPE, text=True)
     try:
@@ -101,14 +109,15 @@ def test_stack_run_on_the_emulator_follows_the_direct_twin(tmp_path):
         ports = dict(part.split() for part in line.split(": ", 1)[1].split(", "))
         nova = subprocess.run([python, "-m", "stack.run", "--robot", "nova", "--host", "127.0.0.1",
                                "--dashboard-port", ports["dashboard"], "--feedback-port", ports["feedback"],
-                               "--log-dir", str(tmp_path / "nova")], capture_output=True, text=True, timeout=120)
+                               "--config", str(settings), "--log-dir", str(tmp_path / "nova")],
+                              capture_output=True, text=True, timeout=120)
     finally:
         emulator.terminate()
         emulator.communicate(timeout=10)
     assert nova.returncode == 0, nova.stderr
     assert "robot nova (nova5): finished" in nova.stdout and "safety: normal" in nova.stdout
-    sim = subprocess.run([python, "-m", "stack.run", "--robot", "sim", "--no-cameras", "--log-dir",
-                          str(tmp_path / "sim")], capture_output=True, text=True, timeout=120)
+    sim = subprocess.run([python, "-m", "stack.run", "--robot", "sim", "--no-cameras", "--config", str(settings),
+                          "--log-dir", str(tmp_path / "sim")], capture_output=True, text=True, timeout=120)
     assert sim.returncode == 0, sim.stderr
     reference, trial = _log(tmp_path / "sim"), _log(tmp_path / "nova")
     assert len(trial) == len(reference)  # the same episode, tick for tick
