@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 from drivers.dobot.config import NovaConfig
-from logs.recorder import LogConfig
+from logs.config import LogConfig
 from safety.supervisor import SafetyConfig
 from sim.twin import TwinConfig
 from stack.execution.config import ExecutionConfig
