@@ -12,6 +12,7 @@ Prints figures, asserts nothing about time (a loaded machine is slower, not wron
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import time
@@ -121,8 +122,8 @@ def main() -> int:
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
-    print(f"machine: {platform.processor() or platform.machine()}, {torch.get_num_threads()} torch threads, "
-          f"torch {torch.__version__}")
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load average "
+          f"{os.getloadavg()[0]:.1f}, {torch.get_num_threads()} torch threads, torch {torch.__version__}")
 
     print("\n1. plug-in parameters (Mamba-2 memory + history K/V + PreAction Expert)")
     extra, base = share(base_preset("pi05"), plugin_preset("pi05"), "meta")
