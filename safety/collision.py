@@ -8,7 +8,7 @@ whose distance no joint motion changes (found by sampling the joint ranges).
 Two groups, one C++ call each per pose (it computes every active pair's distance and returns the closest): the
 table pairs (threshold `table_distance`) and the self pairs (threshold `self_distance`). A pair that sits closer
 than its threshold at the home pose by construction (the upper arm's shoulder end above the base) is checked on its
-own against half its home clearance.
+own against half its home clearance (self pairs only: the table is configuration, not construction).
 """
 
 from __future__ import annotations
@@ -101,7 +101,10 @@ class CollisionChecker:
         pairs, special = [], []
         for k, pair in enumerate(self.geometry.collisionPairs):
             first, second = self.names[pair.first], self.names[pair.second]
-            wanted = self.config.table_distance if TABLE in (first, second) else self.config.self_distance
+            if TABLE in (first, second):  # the table is configuration, not construction: no allowance
+                pairs.append(CheckedPair(first, second, self.config.table_distance))
+                continue
+            wanted = self.config.self_distance
             if home[k] <= 0:
                 raise ConfigError("safety.collision", f"{first} touches {second} at the home pose of {arm.name}",
                                   "fix the collision geometry in stack/description (facts.py)")

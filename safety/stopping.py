@@ -65,16 +65,6 @@ class StopPlan:
         except RuckigError:
             return Result.Error
 
-    def sample(self, t: float, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
-        """Position, velocity and acceleration at `t` s into the stop, written into q, v, a."""
-        if not self._moving or t >= self.duration:
-            q[:] = self.end
-            v[:] = 0.0
-            a[:] = 0.0
-            return
-        position, velocity, acceleration = self._trajectory.at_time(t)
-        q[:], v[:], a[:] = position, velocity, acceleration
-
     def position(self, t: float, out: np.ndarray) -> np.ndarray:
         if not self._moving or t >= self.duration:
             out[:] = self.end

@@ -354,7 +354,13 @@ class SafetySupervisor:
         gripper = self.last_approved.gripper
         if self._stopping:
             self._stop_t += self.servo_period
-            self._stop.sample(self._stop_t, self._cand, self._cand_v, self._cand_a)
+            self._stop.position(self._stop_t, self._cand)
+            # The commanded state is kept as the per-tick differences the arm sees, not Ruckig's continuous ones,
+            # so that shaping or another stop can take over from it without a step in acceleration.
+            np.subtract(self._cand, self._q, out=self._cand_v)
+            self._cand_v /= self.servo_period
+            np.subtract(self._cand_v, self._v, out=self._cand_a)
+            self._cand_a /= self.servo_period
             self._stopping = self._stop_t < self._stop.duration
             return self._send(self._cand, self._cand_v, self._cand_a, gripper, tick, state)
         self._cand_v[:] = 0.0
