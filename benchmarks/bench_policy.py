@@ -129,7 +129,8 @@ def main() -> int:
     extra, base = share(base_preset("pi05"), plugin_preset("pi05"), "meta")
     full = base + SIGLIP_SO400M + GEMMA_EMBEDDING
     print(f"  pi0.5 shape (18 layers, VLM 2048, AE 1024; d_m 1024, N 2, P 4): plug-in {extra / 1e6:.1f}M")
-    print(f"    share of our pi0.5-shaped base ({base / 1e9:.2f}B, byte tokens, conv encoder): {100 * extra / base:.2f}%")
+    print(f"    share of our pi0.5-shaped base ({base / 1e9:.2f}B, byte tokens, conv encoder): "
+          f"{100 * extra / base:.2f}%")
     print(f"    share of pi0.5 with SigLIP-So400m and Gemma's embedding (~{full / 1e9:.2f}B): {100 * extra / full:.2f}%"
           "  (paper: 3.45%)")
     extra, base = share(base_preset("small"), plugin_preset("small"), "cpu")

@@ -33,7 +33,9 @@ class Observation:
 
     def __post_init__(self) -> None:
         if not isinstance(self.images, dict):
-            raise ObservationError(f"Observation.images must be a dict {{camera: uint8 HxWx3}}, got {type(self.images)}")
+            raise ObservationError(
+                f"Observation.images must be a dict {{camera: uint8 HxWx3}}, got {type(self.images).__name__}"
+            )
         for name, image in self.images.items():
             if name not in CAMERAS:
                 raise ObservationError(f"Observation.images has camera {name!r}; cameras are {CAMERAS}")

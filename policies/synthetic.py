@@ -33,14 +33,20 @@ def _leg(start: np.ndarray, end: np.ndarray, steps: int) -> np.ndarray:
 
 
 def aliased_episode(
-    rng: np.random.Generator, cycles: int = 2, leg: int = 8, max_dwell: int = 3, images: bool = False, image_size: int = 16
+    rng: np.random.Generator,
+    cycles: int = 2,
+    leg: int = 8,
+    max_dwell: int = 3,
+    images: bool = False,
+    image_size: int = 16,
 ) -> Episode:
     """One demonstration; `executed[t]` is the commanded pose, `state[t]` the pose reached (executed[t - 1])."""
     scale = rng.uniform(0.85, 1.15)
     lift, press = HOME + scale * LIFT, HOME + scale * PRESS
     parts = []
     for _ in range(cycles):
-        parts += [np.repeat(HOME[None], rng.integers(1, max_dwell + 1), 0), _leg(HOME, lift, leg), _leg(lift, HOME, leg)]
+        dwell = np.repeat(HOME[None], rng.integers(1, max_dwell + 1), 0)
+        parts += [dwell, _leg(HOME, lift, leg), _leg(lift, HOME, leg)]
     parts += [np.repeat(HOME[None], rng.integers(1, max_dwell + 1), 0), _leg(HOME, press, leg)]
     parts += [np.repeat(press[None], leg, 0)]
     executed = np.concatenate(parts).astype(np.float32)

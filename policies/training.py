@@ -152,8 +152,6 @@ def train_plugin(
     with torch.random.fork_rng():
         torch.manual_seed(train.seed)
         model = ActMem(base, cfg)
-    if model.pae_steps == 0:
-        raise PolicyConfigError("PluginConfig.handover is 0: the plug-in takes no denoising step; nothing to train")
     model.train()
     rng, gen = np.random.default_rng(train.seed), torch.Generator().manual_seed(train.seed)
     s = base.cfg.exec_steps

@@ -67,7 +67,8 @@ class Normalization:
         def stats(key: str) -> NormStats | None:
             if f"{key}_mean" not in values:
                 return None
-            return NormStats(values[f"{key}_mean"].numpy().astype(np.float32), values[f"{key}_std"].numpy().astype(np.float32))
+            mean, std = values[f"{key}_mean"], values[f"{key}_std"]
+            return NormStats(mean.numpy().astype(np.float32), std.numpy().astype(np.float32))
 
         state, actions = stats("state"), stats("actions")
         if state is None or actions is None:

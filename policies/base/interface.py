@@ -67,7 +67,7 @@ class ExpertBlock(Protocol):
 
 
 class ExpertParts(NamedTuple):
-    """The action expert, in pieces the PAE copies: embed (x -> h), time (tau -> cond), blocks, head ((h, cond) -> v)."""
+    """The action expert in pieces the PAE copies: embed (x -> h), time (tau -> cond), blocks, head ((h, cond) -> v)."""
 
     embed: nn.Module
     time: nn.Module

@@ -61,7 +61,8 @@ def attention(q: torch.Tensor, k: torch.Tensor, v: torch.Tensor, mask: torch.Ten
 
     Query heads are grouped onto K/V heads (GQA) without copying K/V. Returns (B, Hq, Tq, D).
     """
-    return F.scaled_dot_product_attention(q, k, v, attn_mask=mask[:, None, None, :], enable_gqa=k.shape[1] != q.shape[1])
+    grouped = k.shape[1] != q.shape[1]
+    return F.scaled_dot_product_attention(q, k, v, attn_mask=mask[:, None, None, :], enable_gqa=grouped)
 
 
 def merge_heads(x: torch.Tensor) -> torch.Tensor:

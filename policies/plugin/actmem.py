@@ -103,7 +103,7 @@ class ActMem(nn.Module):
     ) -> torch.Tensor:
         """The paper's loss: tau ~ U[0, r], || v(A^tau, o, m, tau) - (A - eps) ||^2 over valid positions."""
         if self.pae_steps == 0:
-            raise PolicyConfigError("PluginConfig.handover is 0: the plug-in takes no step, so there is nothing to train")
+            raise PolicyConfigError("PluginConfig.handover is 0: the plug-in takes no denoising step; nothing to train")
         noise = torch.randn(actions.shape, generator=generator, dtype=actions.dtype, device=actions.device)
         tau = sample_tau_uniform(actions.shape[0], float(self.cfg.handover), generator, actions.dtype, actions.device)
         v = self.early_velocity(interpolate(noise, actions, tau), tau, prefix, self.history_kv(m))

@@ -131,7 +131,8 @@ def test_image_path_at_toy_size(make_batch, randomize, noise):
     wrist[:, 1] = -wrist[:, 1]
     assert not torch.allclose(model.velocity(x, tau, model.encode_prefix(dataclasses.replace(batch, images=wrist))), v)
     swapped = batch.images.flip(1)
-    assert not torch.allclose(model.velocity(x, tau, model.encode_prefix(dataclasses.replace(batch, images=swapped))), v)
+    swapped_batch = dataclasses.replace(batch, images=swapped)
+    assert not torch.allclose(model.velocity(x, tau, model.encode_prefix(swapped_batch)), v)
     with pytest.raises(ValueError, match="2 cameras"):
         model.encode_prefix(dataclasses.replace(batch, images=batch.images[:, :1]))
 

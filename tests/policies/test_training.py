@@ -5,14 +5,15 @@ import pytest
 import torch
 
 from policies import Observation, PolicyRunner
+from policies.base.model import FlowVLA
 from policies.checkpoint import FORMAT, load_checkpoint, save_checkpoint
-from policies.config import base_preset
+from policies.config import base_preset, plugin_preset
 from policies.data import history_blocks
-from policies.errors import CheckpointError
+from policies.errors import CheckpointError, PolicyConfigError
 from policies.synthetic import HOME, OBJECT_DIM, aliased_dataset, home_queries
 from policies.synthetic import main as synthetic_main
 from policies.train import main as train_main
-from policies.training import TrainConfig, train_base
+from policies.training import TrainConfig, compute_normalization, train_base, train_plugin
 
 
 def test_losses_fall_and_the_base_is_untouched_by_plugin_training(trained_toy):
@@ -136,3 +137,11 @@ def test_train_cli_base_then_plugin(tmp_path, capsys):
     assert train_main(common + ["--stage", "plugin", "--base", str(tmp_path / "base.pt"), "--out",
                                 str(tmp_path / "q.pt"), "--pae-layers", "0,2"]) == 0
     assert load_checkpoint(tmp_path / "q.pt").plugin.pae.source_layers == (0, 2)
+
+
+def test_plugin_training_with_no_plugin_steps_is_refused():
+    episodes = aliased_dataset(2)
+    cfg = base_preset("toy", object_dim=OBJECT_DIM)
+    with pytest.raises(PolicyConfigError, match="handover is 0"):
+        train_plugin(episodes, FlowVLA(cfg), compute_normalization(episodes, cfg), plugin_preset("toy", handover=0.0),
+                     TrainConfig(steps=1, progress=False))
