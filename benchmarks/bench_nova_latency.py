@@ -28,12 +28,14 @@ import numpy as np
 from tqdm import tqdm
 
 from drivers.dobot import FeedbackClock, NovaConfig, NovaDriver
+from safety.config import SafetyConfig, WatchdogConfig
 from safety.supervisor import SafetySupervisor
 from stack.description import arm_spec
 from stack.loop import ControlLoop
 from stack.proposal import Proposal
 
 PERIOD = 0.008
+SAFETY = SafetyConfig(watchdog=WatchdogConfig(feedback_timeout_s=1.0))
 
 
 class Sway:
@@ -52,21 +54,17 @@ class Sway:
 
 
 class Meter:
-    """Observer: per tick, packet reception -> reply to the ServoJ; RunTime gaps (lost packets); a progress bar."""
+    """Observer: per tick, packet reception -> reply to the ServoJ received; and a progress bar."""
 
     def __init__(self, ticks: int):
         self.latency_ns = np.zeros(ticks + 10, dtype=np.int64)
         self.count = 0
-        self.last_run_time: int | None = None
-        self.lost = 0
-        self.fresh_seqs: set[int] = set()
         self.bar = tqdm(total=ticks, unit="tick", mininterval=1.0, desc="servo ticks")
 
     def on_tick(self, record):
         if self.count < len(self.latency_ns):
             self.latency_ns[self.count] = time.monotonic_ns() - record.state.stamp_ns
         self.count += 1
-        self.fresh_seqs.add(record.state.seq)
         if self.count % 125 == 0:
             self.bar.update(125)
 
@@ -80,7 +78,7 @@ def start_emulator(arm: str, stats: Path) -> tuple[subprocess.Popen, int, int]:
     return process, int(ports["dashboard"]), int(ports["feedback"])
 
 
-def run_time_gaps(driver: NovaDriver, stop) -> dict:
+def run_time_gaps(driver: NovaDriver) -> dict:
     """Count RunTime steps on every packet the reader publishes (a step > 8 ms = a lost packet)."""
     seen = {"packets": 0, "lost": 0, "last": None}
 
@@ -107,12 +105,15 @@ def main() -> None:
         stats_path = Path(tmp) / "stats.json"
         process, dashboard, feedback_port = start_emulator(arm.name, stats_path)
         try:
-            config = NovaConfig(host="127.0.0.1", dashboard_port=dashboard, feedback_port=feedback_port)
+            # Watchdogs at 1 s (defaults 0.1 s), so a starved process on a loaded machine shows up as missed ticks
+            # and late packets in the figures instead of ending the soak.
+            config = NovaConfig(host="127.0.0.1", dashboard_port=dashboard, feedback_port=feedback_port,
+                                feedback_timeout_s=1.0)
             driver = NovaDriver(arm, config)
-            seen = run_time_gaps(driver, None)
+            seen = run_time_gaps(driver)
             with driver:
                 driver.enable()
-                supervisor = SafetySupervisor(arm, driver, PERIOD)
+                supervisor = SafetySupervisor(arm, driver, PERIOD, SAFETY)
                 supervisor.start(driver.read_state())
                 ticks = round(args.duration / PERIOD)
                 meter = Meter(ticks)
