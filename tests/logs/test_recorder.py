@@ -129,7 +129,7 @@ def test_safety_events_and_stack_events_land_on_the_log_topic(tmp_path, record):
     assert "step beyond the velocity limit" in logs[0].message
 
 
-def test_a_fault_mid_episode_leaves_a_readable_log_up_to_the_fault(tmp_path, record):
+def test_a_fault_mid_episode_leaves_a_readable_log_up_to_the_fault_and_through_the_stop(tmp_path, record):
     arm = arm_spec("nova5")
 
     class Crash:
@@ -137,13 +137,18 @@ def test_a_fault_mid_episode_leaves_a_readable_log_up_to_the_fault(tmp_path, rec
             from stack.proposal import Proposal
             if tick == 40:
                 raise RuntimeError("policy crashed")
-            return Proposal(np.append(arm.home, 1.0))
+            return Proposal(np.append(arm.home + 0.004 * tick, 1.0))  # moving when it crashes
 
     with pytest.raises(RuntimeError, match="policy crashed"):
         record(tmp_path / "e.mcap", ticks=100, source=Crash())
     reader = LogReader(tmp_path / "e.mcap")
-    ticks = [reader.decode(m)["tick"] for m in reader.messages([schemas.SERVO])]
-    assert ticks == list(range(40)), ticks
+    servo = [reader.decode(m) for m in reader.messages([schemas.SERVO])]
+    logs = [reader.decode(m) for m in reader.messages([schemas.LOG])]
+    ticks = [s["tick"] for s in servo]
+    assert ticks[:40] == list(range(40)) and ticks == list(range(len(ticks))), ticks
+    assert {s["safety"] for s in servo[:40]} == {"normal"}
+    assert all(s["safety"] != "normal" for s in servo[40:])  # the controlled stop the loop streamed, logged
+    assert any("policy crashed" in entry.message and entry.level == 4 for entry in logs)  # ERROR
     assert reader.complete, reader.problem
     assert reader.metadata["outcome"]["error"] == "aborted"
 
