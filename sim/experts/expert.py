@@ -11,7 +11,7 @@ import numpy as np
 
 from drivers.base import RobotState
 from sim.experts.planner import ActionPlanner, ToolPose, tool_yaw
-from sim.experts.scripts import SCRIPTS
+from sim.experts.scripts import SCRIPTS, Script
 from sim.experts.skills import Context
 from sim.experts.style import Style, StyleRanges
 from sim.tasks.task import TaskEpisode
@@ -21,19 +21,20 @@ from stack.kinematics.model import ArmModel
 
 
 class ScriptedExpert:
-    """ChunkSource for `episode`'s task. `seed` draws the operator's style (reruns with one seed are identical)."""
+    """ChunkSource for `episode`'s task. `seed` draws the operator's style (reruns with one seed are identical);
+    `script` replaces the task's own (tests use a wrong script to check that the task's judge rejects it)."""
 
     def __init__(self, episode: TaskEpisode, rate_hz: float, horizon: int, seed: int,
-                 ranges: StyleRanges = StyleRanges(), ik: InverseKinematics | None = None):
+                 ranges: StyleRanges = StyleRanges(), ik: InverseKinematics | None = None, script: Script | None = None):
         name = episode.spec.name
-        if name not in SCRIPTS:
+        if script is None and name not in SCRIPTS:
             raise ConfigError("task", f"no scripted expert for task {name!r}", f"experts exist for {sorted(SCRIPTS)}")
         self.episode, self.rate_hz, self.horizon = episode, rate_hz, horizon
         arm = episode.twin.arm
         self.ik = ik or InverseKinematics(arm)
         self.fk = ArmModel(arm)
         self.style = Style.sample(np.random.default_rng([seed, 0x5CE]), ranges)
-        self._script_factory = SCRIPTS[name]
+        self._script_factory = script or SCRIPTS[name]
         self.planner: ActionPlanner | None = None
         self._script = None
         self._done_planning = False

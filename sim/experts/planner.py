@@ -21,7 +21,7 @@ from stack.kinematics.ik import InverseKinematics
 
 GRIPPER_RATE = 1.9  # opening units per second in the plan (the executor and the twin allow 2.0)
 LIMIT_FRACTION = 0.75  # of the arm's velocity, acceleration and jerk limits a planned move may use
-NEAR_TABLE_SPEED = 0.2  # of the velocity limit, for moves that end low (the supervisor's reduced speed is 0.25)
+NEAR_TABLE_SPEED = 0.23  # of the velocity limit, for moves that end low (the supervisor's reduced speed is 0.25)
 NEAR_TABLE_Z = 0.08  # m: a reach ending with the TCP below this is near the table (the supervisor's 5 cm band)
 # The tool-down orientation at yaw 0 (the home pose's): TCP x along -y, y along -x (the fingers close along x),
 # z down.

@@ -15,9 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from safety.supervisor import SafetyConfig, SafetyState, SafetySupervisor
+from safety.supervisor import SafetyConfig, SafetySupervisor
 from sim.clock import TwinClock
 from sim.experts.expert import ScriptedExpert
+from sim.experts.scripts import Script
 from sim.render import CameraRig
 from sim.tasks import make_task
 from sim.tasks.task import TaskEpisode
@@ -126,8 +127,9 @@ class Rollout:
         return len(self.executed)
 
 
-def run_expert(task: str, seed: int, config: RolloutConfig = RolloutConfig(), recorder=None) -> Rollout:
-    """Reset `task` from `seed`, run its expert to the end, judge it; `recorder` (started) logs it to MCAP."""
+def run_expert(task: str, seed: int, config: RolloutConfig = RolloutConfig(), recorder=None,
+               script: Script | None = None) -> Rollout:
+    """Reset `task` from `seed`, run its expert (or `script`) to the end, judge it; `recorder` (started) logs it."""
     wall = time.perf_counter()
     arm = arm_spec(config.arm)
     spec = make_task(task)
@@ -143,9 +145,9 @@ def run_expert(task: str, seed: int, config: RolloutConfig = RolloutConfig(), re
             if recorder is not None:
                 recorder.watch_safety(supervisor)
             ex = config.execution
-            expert = ScriptedExpert(episode, ex.action_rate_hz, ex.horizon, seed)
+            expert = ScriptedExpert(episode, ex.action_rate_hz, ex.horizon, seed, script=script)
             feed = InlineChunkFeed(expert)
-            stopped = lambda: supervisor.state is not SafetyState.NORMAL  # noqa: E731
+            stopped = lambda: not supervisor.state.moving_allowed  # noqa: E731  (reduced speed still moves)
             tap = ExecutedActionTap(ex.block, feed.feed_executed, stopped)
             capture = StepCapture(tap, episode, stopped, rig, recorder)
             executor = ChunkExecutor(arm, ex, config.servo_rate_hz, feed=feed, sink=capture)
@@ -158,7 +160,7 @@ def run_expert(task: str, seed: int, config: RolloutConfig = RolloutConfig(), re
     finally:
         if rig is not None:
             rig.close()
-    finished = report.finished and supervisor.state is SafetyState.NORMAL
+    finished = report.finished and supervisor.state.moving_allowed
     violation = episode.tracker.violation or (None if finished else "the expert did not finish (cap or safety stop)")
     return Rollout(
         task=task, seed=seed, instruction=spec.instruction,

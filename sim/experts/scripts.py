@@ -34,17 +34,21 @@ def bowl_cycles(cycles: int, terminal: str) -> Script:
     return script
 
 
-def triple_press(ctx: Context) -> Iterator[Move]:
-    """R3: close the fingers on the way, press three times from one hover, then move the arm aside."""
-    hover = skills.button_hover(ctx, "button")
-    yield ctx.go(hover, gripper=skills.CLOSED, mark="to_button")
-    yield ctx.wait(ctx.style.pause(0.2))
-    for i in range(1, 4):
-        yield from skills.press(ctx, hover, mark=f"press{i}")
-    x, y, _ = ctx.position("button")
-    aside = skills.ToolPose(x - 0.03, y + 0.25, hover.z + 0.08, hover.yaw)
-    yield ctx.go(aside, mark="aside")
-    yield ctx.wait(0.5)
+def button_presses(presses: int, aside: bool = True) -> Script:
+    """R3 (3 presses, then aside): close the fingers on the way, press from one hover, then move the arm aside."""
+
+    def script(ctx: Context) -> Iterator[Move]:
+        hover = skills.button_hover(ctx, "button")
+        yield ctx.go(hover, gripper=skills.CLOSED, mark="to_button")
+        yield ctx.wait(ctx.style.pause(0.2))
+        for i in range(1, presses + 1):
+            yield from skills.press(ctx, hover, mark=f"press{i}")
+        if aside:
+            x, y, _ = ctx.position("button")
+            yield ctx.go(skills.ToolPose(x - 0.03, y + 0.25, hover.z + 0.08, hover.yaw), mark="aside")
+            yield ctx.wait(0.5)
+
+    return script
 
 
 def mango_weighing(ctx: Context) -> Iterator[Move]:
@@ -92,7 +96,7 @@ def swap_bowls(ctx: Context) -> Iterator[Move]:
 SCRIPTS: dict[str, Script] = {
     "R1": bowl_cycles(2, "button"),
     "R2": mango_weighing,
-    "R3": triple_press,
+    "R3": button_presses(3),
     "R4": bowl_cycles(3, "button"),
     "T1": bowl_cycles(1, "rest"),
     "T3": bowl_cycles(3, "rest"),

@@ -27,7 +27,7 @@ GRIP_BOWL = 0.35
 GRIP_MANGO = 0.3
 CLOSE_S = 0.35  # s to close on an object before lifting (the gripper ramps ~0.5 s for a full stroke)
 RELEASE_S = 0.55  # s after opening: fingers clear, and the object rests long enough to count as placed
-PRESS_DEPTH = 0.011  # m the finger tips go below the button cap's top (press threshold 8 mm, stop at 15 mm)
+PRESS_DEPTH = 0.013  # m the finger tips aim below the cap's top (counts past 8 mm, stop at 15 mm; the arm lags ~2 mm)
 # Grasps sit above the object's centre so the finger tips stay 2.5 cm over the table: the safety envelope keeps every
 # arm geom 1 cm above it, along the stopping path too (a fast descent that low would be stopped).
 GRASP_ABOVE_CENTRE = 0.013  # m
@@ -142,7 +142,7 @@ def press(ctx: Context, hover: ToolPose, mark: str = "") -> Iterator[Move]:
     cap_top = obj.BUTTON_BASE_TOP + 2 * obj.BUTTON_CAP_HALF_HEIGHT
     down = hover.at_z(cap_top - PRESS_DEPTH + TIP)
     yield ctx.go(down, mark=mark)
-    yield ctx.wait(ctx.style.pause(0.05))
+    yield ctx.wait(ctx.style.pause(0.1))
     yield ctx.go(hover)
     yield ctx.wait(ctx.style.pause(0.25))  # at rest above the button: the aliased stage
 

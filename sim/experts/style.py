@@ -17,14 +17,14 @@ import numpy as np
 class StyleRanges:
     """Where each habit is drawn from (uniform). Durations are divided by `speed`."""
 
-    speed: tuple[float, float] = (0.92, 1.15)
+    speed: tuple[float, float] = (0.95, 1.2)
     hover: tuple[float, float] = (0.055, 0.075)  # m above the grasp for approaches
     lift: tuple[float, float] = (0.05, 0.07)  # m a bowl is lifted in a cycle
     carry: tuple[float, float] = (0.13, 0.17)  # m TCP height for carrying across the table
     approach: tuple[float, float] = (-0.012, 0.012)  # m hover offset along the fingers' width (a slanted descent)
     yaw: tuple[float, float] = (-0.05, 0.05)  # rad added to grasp yaws
     grasp: tuple[float, float] = (-0.003, 0.003)  # m grasp / place offsets (x, y)
-    pause: tuple[float, float] = (0.05, 0.3)  # s, each pause
+    pause: tuple[float, float] = (0.05, 0.25)  # s, each pause
     jitter: float = 0.08  # +- fraction of each move's duration
 
 

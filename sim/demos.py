@@ -1,0 +1,246 @@
+"""`python -m sim.demos --task R3 --episodes 50 --out DIR`: a demonstration set from the scripted experts.
+
+Each episode is seeded (`--seed` + its index: the reset, the operator's style), runs the expert through the real
+path on the twin (ChunkExecutor -> SafetySupervisor -> TwinDriver) and is recorded as a teleop demonstration is:
+an MCAP log (logs.recorder) with the executed action = the approved command at every action step, the state,
+the object poses and small head/wrist frames. The set is a logs.dataset folder:
+
+  DIR/index.json, DIR/episodes/episode_000000.mcap, ...   the logs (successful episodes only)
+  DIR/arrays/episode_000000.npz, ...                       training arrays in the policies/data.py format
+  DIR/demos.json                                           task, seeds, lengths, stage marks, failures and the
+                                                           step limit B = min(600, 20 * ceil(Q95(lengths) / 20))
+
+Episodes run in parallel worker processes (`--workers`); reruns with the same arguments give the same set.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import multiprocessing
+import os
+import shutil
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from stack.errors import ConfigError, StackError
+
+STEP_LIMIT_CAP = 600  # action steps (the paper's cap)
+STEP_LIMIT_ROUND = 20
+
+
+def step_limit(lengths: list[int] | np.ndarray) -> int:
+    """The task-specific step limit B_i = min(600, 20 * ceil(Q_0.95(lengths) / 20)) from demonstration lengths."""
+    lengths = np.asarray(lengths, dtype=float)
+    if lengths.size == 0:
+        raise ConfigError("lengths", "no demonstrations to derive a step limit from", "record at least one episode")
+    q95 = float(np.quantile(lengths, 0.95))
+    return int(min(STEP_LIMIT_CAP, STEP_LIMIT_ROUND * math.ceil(q95 / STEP_LIMIT_ROUND)))
+
+
+@dataclass(frozen=True)
+class DemoJob:
+    task: str
+    index: int
+    seed: int
+    log: str  # where the worker records the episode
+    arm: str
+    cameras: bool
+    width: int
+    height: int
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    index: int
+    seed: int
+    success: bool
+    score: float
+    violation: str | None
+    length: int
+    duration_s: float
+    wall_s: float
+    marks: list[tuple[int, str]]
+    events: list[tuple[float, str]]
+    error: str = ""
+
+
+def record_demo(job: DemoJob) -> DemoResult:
+    """One episode, recorded to `job.log`. Runs in a worker process (or inline)."""
+    from logs.metadata import EpisodeInfo
+    from logs.recorder import LogConfig, Recorder
+    from sim.experts.rollout import RolloutConfig, run_expert
+    from sim.tasks import make_task
+
+    spec = make_task(job.task)
+    config = RolloutConfig(arm=job.arm, cameras=job.cameras, image_width=job.width, image_height=job.height)
+    cameras = ("head", "wrist") if job.cameras else ()
+    info = EpisodeInfo(robot="sim", arm=job.arm, servo_rate_hz=config.servo_rate_hz, task=job.task,
+                       instruction=spec.instruction, action_rate_hz=config.execution.action_rate_hz, cameras=cameras,
+                       config_json=json.dumps({"seed": job.seed, "rollout": asdict(config)}, default=str))
+    recorder = Recorder(job.log, _arm(job.arm), info, LogConfig(action_rate_hz=0.0, jpeg_quality=95))
+    recorder.start()
+    try:
+        rollout = run_expert(job.task, job.seed, config, recorder)
+    except StackError as err:  # an expert that cannot plan or run: a failed demonstration, reported
+        recorder.close({"success": "False", "error": f"{type(err).__name__}: {err}"})
+        return DemoResult(job.index, job.seed, False, 0.0, str(err), 0, 0.0, 0.0, [], [], f"{type(err).__name__}")
+    for t, event in rollout.events:
+        recorder.log_event(round(t * 1e9), "info", f"task event {event}", source="task")
+    stamps = [round(step * 1e9 / config.execution.action_rate_hz) for step, _ in rollout.marks]
+    for stamp, (_, mark) in zip(stamps, rollout.marks):
+        recorder.log_event(stamp, "info", f"expert stage {mark}", source="expert")
+    recorder.close({"success": str(rollout.success), "score": f"{rollout.score:.4f}", "seed": str(job.seed),
+                    "length": str(rollout.length), "violation": rollout.violation or ""})
+    return DemoResult(job.index, job.seed, rollout.success, rollout.score, rollout.violation, rollout.length,
+                      rollout.duration_s, rollout.wall_s, rollout.marks, rollout.events)
+
+
+def _arm(name: str):
+    from stack.description import arm_spec
+
+    return arm_spec(name)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from sim.tasks import TASK_NAMES
+
+    parser = argparse.ArgumentParser(
+        prog="python -m sim.demos",
+        description="Record a demonstration set with the scripted expert of one task on the MuJoCo twin "
+        "(executed actions = the approved commands at the action rate, as in teleop), and compute the task's "
+        "step limit from it.",
+    )
+    parser.add_argument("--task", required=True, help=f"which task: {', '.join(TASK_NAMES)} (docs/tasks.md)")
+    parser.add_argument("--episodes", type=int, default=50, help="how many episodes (default 50)")
+    parser.add_argument("--out", type=Path, required=True, help="the dataset folder to create (must not hold one)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode i uses seed + i (default 0)")
+    parser.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                        help="parallel worker processes (default: 2, or fewer CPUs)")
+    parser.add_argument("--arm", default="nova5", help="arm model (default nova5)")
+    parser.add_argument("--no-cameras", action="store_true", help="record no camera frames (state and objects only)")
+    parser.add_argument("--image-size", default="64x48", metavar="WxH",
+                        help="camera frame size rendered at every action step (default 64x48)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def _image_size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ConfigError("--image-size", f"{text!r} is not WIDTHxHEIGHT", "use e.g. 64x48") from None
+    return width, height
+
+
+def _check(args: argparse.Namespace) -> None:
+    from sim.tasks import make_task
+    from stack.description import arm_spec
+
+    make_task(args.task)
+    arm_spec(args.arm)
+    if args.episodes < 1:
+        raise ConfigError("--episodes", f"must be >= 1, got {args.episodes}", "use e.g. 50")
+    if args.workers < 1:
+        raise ConfigError("--workers", f"must be >= 1, got {args.workers}", "use 1 or 2")
+    if (args.out / "index.json").exists() or (args.out / "demos.json").exists():
+        raise ConfigError("--out", f"{args.out} already holds a dataset", "pass a new folder (reruns never overwrite)")
+
+
+def generate(args: argparse.Namespace) -> dict:
+    """Record the episodes (in parallel), index the successful ones, build the arrays, write demos.json."""
+    from logs.dataset import Dataset
+
+    width, height = _image_size(args.image_size)
+    staging = args.out / "staging"
+    staging.mkdir(parents=True, exist_ok=True)
+    jobs = [DemoJob(args.task, i, args.seed + i, str(staging / f"seed_{args.seed + i}.mcap"), args.arm,
+                    not args.no_cameras, width, height) for i in range(args.episodes)]
+    start = time.perf_counter()
+    results: list[DemoResult] = []
+    bar = tqdm(total=len(jobs), desc=f"demos {args.task}", unit="episode", disable=args.quiet)
+    if args.workers == 1:
+        for job in jobs:
+            results.append(record_demo(job))
+            bar.update()
+    else:
+        with multiprocessing.get_context("spawn").Pool(min(args.workers, len(jobs))) as pool:
+            for result in pool.imap(record_demo, jobs):
+                results.append(result)
+                bar.update()
+    bar.close()
+    dataset = Dataset(args.out)
+    kept, failed = [], []
+    for job, result in zip(jobs, results):
+        if not result.success:
+            failed.append(result)
+            (args.out / "failed").mkdir(exist_ok=True)
+            shutil.move(job.log, args.out / "failed" / Path(job.log).name)
+            continue
+        target = dataset.new_log_path()
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(job.log, target)
+        dataset.add(target)
+        kept.append(result)
+    staging.rmdir()
+    if kept:
+        dataset.build_arrays(progress=not args.quiet)
+    lengths = [r.length for r in kept]
+    summary = {
+        "task": args.task,
+        "instruction": _instruction(args.task),
+        "episodes": len(kept),
+        "requested": args.episodes,
+        "action_rate_hz": _action_rate(),
+        "step_limit": step_limit(lengths) if lengths else None,
+        "lengths": lengths,
+        "seeds": [r.seed for r in kept],
+        "marks": [r.marks for r in kept],
+        "failed": [{"seed": r.seed, "violation": r.violation, "score": r.score, "error": r.error} for r in failed],
+        "wall_s": round(time.perf_counter() - start, 2),
+        "robot_s": round(sum(r.duration_s for r in kept), 2),
+    }
+    (args.out / "demos.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return summary
+
+
+def _instruction(task: str) -> str:
+    from sim.tasks import make_task
+
+    return make_task(task).instruction
+
+
+def _action_rate() -> float:
+    from stack.execution.config import ExecutionConfig
+
+    return ExecutionConfig().action_rate_hz
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        _check(args)
+        summary = generate(args)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    lengths = summary["lengths"]
+    print(f"{summary['task']}: {summary['episodes']}/{summary['requested']} demonstrations in {args.out} "
+          f"({summary['robot_s']:.0f} s of robot time in {summary['wall_s']:.0f} s wall)")
+    if lengths:
+        print(f"lengths (action steps at {summary['action_rate_hz']:g} Hz): min {min(lengths)}, "
+              f"median {int(np.median(lengths))}, max {max(lengths)}; step limit B = {summary['step_limit']}")
+    for failure in summary["failed"]:
+        print(f"FAILED seed {failure['seed']}: {failure['violation']} (score {failure['score']:.2f}); its log is in "
+              f"{args.out / 'failed'}", file=sys.stderr)
+    return 0 if not summary["failed"] else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,114 @@
+"""The scripted experts on the real path (ChunkExecutor -> SafetySupervisor -> TwinDriver -> MuJoCo): they solve their
+tasks from seeded resets, what they record is what the executed-action tap feeds back, the task judges reject a
+physical rollout with one repetition too many or too few, and the repeated stages really are aliased.
+
+Full rollouts here: R1, R2, R3 (with cameras), T1, T7 and three wrong R3 scripts. R4, T3, T5 and T6 run the same
+bowl-cycle script with more cycles; `python benchmarks/bench_tasks.py` runs every expert on several seeds.
+"""
+
+import numpy as np
+import pytest
+
+from sim.experts.rollout import RolloutConfig, run_expert
+from sim.experts.scripts import bowl_cycles, button_presses
+from sim.tasks import make_task
+from stack.description import arm_spec
+from stack.kinematics.model import ArmModel
+
+FK = ArmModel(arm_spec("nova5"))
+
+
+def _tcp(action: np.ndarray) -> np.ndarray:
+    return FK.transform(action[:6], "tcp")[:3, 3]
+
+
+@pytest.fixture(scope="module")
+def r3():
+    return run_expert("R3", 0, RolloutConfig(cameras=True, image_width=48, image_height=36))
+
+
+def _assert_solved(rollout):
+    assert rollout.success, f"{rollout.task} seed {rollout.seed}: {rollout.violation}; events {rollout.events}"
+    assert rollout.score == 1.0
+    assert not [e for e in rollout.safety_events if "stop" in e], rollout.safety_events
+    assert np.all(rollout.valid)
+    watched = [e for _, e in rollout.events if e in make_task(rollout.task).watched]
+    assert tuple(watched) in make_task(rollout.task).sequences
+
+
+def test_the_r3_expert_presses_three_times_then_moves_aside(r3):
+    _assert_solved(r3)
+    assert [m for _, m in r3.marks] == ["to_button", "press1", "press2", "press3", "aside"]
+    assert r3.images["head"].shape == (r3.length, 36, 48, 3) and r3.images["wrist"].shape == (r3.length, 36, 48, 3)
+
+
+@pytest.mark.parametrize("task,seed", [("R1", 1), ("R2", 2), ("T1", 3), ("T7", 4)])
+def test_experts_solve_their_tasks_from_seeded_resets(task, seed):
+    _assert_solved(run_expert(task, seed))
+
+
+def test_what_is_recorded_is_what_the_tap_fed_back(r3):
+    """The demo's executed action per step is the approved target the executed-action tap delivered in blocks."""
+    fed = np.concatenate([block[mask] for block, mask in r3.fed])
+    assert len(fed) > 0.8 * r3.length  # all but the last, never requested, block
+    np.testing.assert_array_equal(fed, r3.executed[: len(fed)])
+
+
+def test_reruns_with_one_seed_are_identical_with_or_without_cameras(r3):
+    again = run_expert("R3", 0)  # no rendering this time: rendering must not touch the physics
+    np.testing.assert_array_equal(again.executed, r3.executed)
+    np.testing.assert_array_equal(again.objects, r3.objects)
+    other = run_expert("R3", 1)
+    assert other.length != r3.length or not np.allclose(other.executed, r3.executed)
+
+
+@pytest.mark.parametrize("presses,aside,why", [
+    (2, True, "arm:aside"),  # one press too few, then the terminal action: rejected when the arm goes aside
+    (4, True, "press:button"),  # one press too many: rejected at the fourth press
+    (3, False, None),  # the right presses but no terminal action: incomplete
+])
+def test_the_judge_rejects_a_physical_rollout_with_the_wrong_number_of_presses(presses, aside, why):
+    rollout = run_expert("R3", 0, script=button_presses(presses, aside))
+    presses_seen = [e for _, e in rollout.events].count("press:button")
+    assert presses_seen == presses  # the physics did what the script did
+    assert not rollout.success
+    if why is None:
+        assert rollout.violation is None and rollout.score == 0.75  # 3 of 4 subgoals, nothing wrong, not done
+    else:
+        assert why in rollout.violation
+
+
+def test_one_bowl_cycle_too_many_fails_t1():
+    rollout = run_expert("T1", 3, script=bowl_cycles(2, "rest"))
+    assert [e for _, e in rollout.events].count("rest:bowl:plate") == 2
+    assert not rollout.success and "lift:bowl" in rollout.violation
+    assert rollout.score == 2 / 3
+
+
+def _observation(rollout, step):
+    return rollout.state[step], {cam: frames[step].astype(float) for cam, frames in rollout.images.items()}
+
+
+def _distance(a, b):
+    (state_a, images_a), (state_b, images_b) = a, b
+    return (float(np.abs(state_a - state_b).max()),
+            max(float(np.abs(images_a[c] - images_b[c]).mean()) for c in images_a))
+
+
+def test_matching_stages_of_different_cycles_look_the_same_but_need_different_actions(r3):
+    """Above the button after the 2nd press and after the 3rd: same state and images; the expert presses again
+    after the 2nd, moves aside after the 3rd."""
+    marks = {name: step for step, name in r3.marks}
+    after_second, after_third = marks["press3"], marks["aside"]
+    state_gap, image_gap = _distance(_observation(r3, after_second), _observation(r3, after_third))
+    assert state_gap < 2e-3  # rad / opening
+    assert image_gap < 1.0  # mean absolute difference in 0..255 levels, both cameras
+    # The tolerance means something: mid-press, a few steps later, the same comparison is far larger.
+    moving_state, moving_image = _distance(_observation(r3, after_second), _observation(r3, after_second + 8))
+    assert moving_state > 10 * state_gap and moving_image > 3 * image_gap
+    # ... and what comes next differs: down onto the button, or sideways, away from it.
+    ahead = 12
+    press = _tcp(r3.executed[after_second + ahead]) - _tcp(r3.executed[after_second])
+    aside = _tcp(r3.executed[after_third + ahead]) - _tcp(r3.executed[after_third])
+    assert press[2] < -0.01 and np.linalg.norm(press[:2]) < 0.005
+    assert np.linalg.norm(aside[:2]) > 0.03
