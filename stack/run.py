@@ -184,7 +184,7 @@ def _chunk_execution(config: RunConfig, arm: ArmSpec, supervisor: SafetySupervis
     if recorder is not None:
         def on_step(record, action):
             recorder.record_executed(record.state.stamp_ns, action, round(record.t * ex.action_rate_hz))
-    tap = ExecutedActionTap(ex.block, feed.feed_executed, stopped=lambda: supervisor.state.value != "normal",
+    tap = ExecutedActionTap(ex.block, feed.feed_executed, stopped=lambda: not supervisor.state.moving_allowed,
                             on_step=on_step)
     return ChunkExecutor(arm, ex, config.loop.servo_rate_hz, feed, tap), tap
 

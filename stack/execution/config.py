@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
-
 from stack.settings import require
 
 
@@ -20,12 +18,9 @@ class ExecutionConfig:
     gripper_velocity: float = 2.0  # opening units/s (full stroke in 0.5 s, as the twin's gripper)
     gripper_acceleration: float = 20.0  # units/s^2
     gripper_jerk: float = 400.0  # units/s^3
-    # "chunk": each action is reached with the velocity the chunk implies there (smooth, no stops);
-    # "zero": every action is reached at rest: the naive stop-at-each-waypoint streaming, kept only as a baseline.
-    waypoint_velocity: Literal["chunk", "zero"] = "chunk"
     smoothing_window: int = 9  # rows per local polynomial fit of the chunk (1: none; see docs/execution.md)
     smoothing_order: int = 3  # cubic: exact on smooth motion, filters row-to-row noise
-    waypoint_acceleration: bool = True  # also reach each action with the chunk's acceleration there
+    waypoint_acceleration: bool = True  # reach each action with the chunk's acceleration too, not only its velocity
     request_lead_steps: int = 0  # threaded sources: ask this many actions early, to hide inference time
 
     def __post_init__(self):
@@ -42,6 +37,10 @@ class ExecutionConfig:
         for name in ("gripper_velocity", "gripper_acceleration", "gripper_jerk"):
             value = getattr(self, name)
             require(value > 0, f"execution.{name}", f"must be > 0, got {value}", "use 2, 20 and 400")
+        require(1 <= self.smoothing_window <= 25, "execution.smoothing_window",
+                f"must be in [1, 25] rows, got {self.smoothing_window}", "use 9, or 1 for no smoothing")
+        require(0 <= self.smoothing_order <= 5, "execution.smoothing_order",
+                f"must be in [0, 5], got {self.smoothing_order}", "use 3 (cubic)")
         require(0 <= self.request_lead_steps < self.block, "execution.request_lead_steps",
                 f"must be in [0, block={self.block}), got {self.request_lead_steps}",
                 "use 0 in simulated time, or the policy's inference time in actions")

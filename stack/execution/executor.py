@@ -83,6 +83,7 @@ class ChunkExecutor:
         self._next_step = 0  # index of the next action step of the current chunk
         self._requested = False
         self._request_early = False
+        self._pending: tuple[np.ndarray, float] | None = None  # a chunk submitted before the first tick
         self.finished = False  # the feed's source has no more chunks
         self.stats = ExecutionStats()
         self._fit = RowFit(config.smoothing_window, config.smoothing_order, 1.0 / config.action_rate_hz)
@@ -91,6 +92,9 @@ class ChunkExecutor:
     def next_target(self, state: RobotState, tick: int, t: float) -> Proposal | None:
         if self._last_tick is None:
             self._start(state, tick)
+            if self._pending is not None:
+                self._take_over(*self._pending)
+                self._pending = None
         elif tick != self._last_tick + 1:
             raise LifecycleError(f"ChunkExecutor got tick {tick} after {self._last_tick}: ticks must be consecutive; "
                                  "use a new executor for a new run")
@@ -169,18 +173,16 @@ class ChunkExecutor:
                               "return one row of 6 joint angles (rad) and a gripper opening per action")
         if not np.all(np.isfinite(rows)):
             raise ConfigError("chunk", "has NaN or inf values", "return finite actions")
-        if self._last_tick is None:
-            raise LifecycleError("ChunkExecutor.submit() before the first tick: the executor starts from the "
-                                 "measured state at its first next_target()")
+        if self._last_tick is None:  # it starts from the measured state at its first tick, then takes this over
+            self._pending = (rows, start_time)
+            return
         start_tick = round(start_time / self.dt)
         steps = start_tick + np.round(np.arange(len(rows)) * self.ticks_per_step).astype(int)
-        if self.config.waypoint_velocity == "chunk":
-            targets, velocity, acceleration = self._fit.fit(rows)
-            if not self.config.waypoint_acceleration:
-                acceleration[:] = 0.0
-        else:
-            targets, velocity, acceleration = rows.copy(), np.zeros_like(rows), np.zeros_like(rows)
+        targets, velocity, acceleration = self._fit.fit(rows)
+        if not self.config.waypoint_acceleration:
+            acceleration[:] = 0.0
         targets[:, 6] = np.clip(rows[:, 6], 0.0, 1.0)  # a gripper step is a step: not smoothed into overshoot
+        targets[-1, :6] = rows[-1, :6]  # where the arm holds if no chunk follows: exactly the chunk's last word
         entry = self._buf[self._read]
         self._write = self._read + 1  # drop everything planned after the tick just emitted
         self._seg_end = self._last_tick

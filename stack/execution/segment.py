@@ -42,8 +42,9 @@ class _Axis:
         self.a_cap = np.asarray(a_max, dtype=float) * 0.999
         self.zero = [0.0] * dofs
 
-    def to(self, state: np.ndarray, p, v, a, duration: float) -> bool:
-        """Plan from `state` (3, dofs) to (p, v, a) in at least `duration` s; False if Ruckig found no trajectory."""
+    def to(self, state: np.ndarray, p, v, a, duration: float | None) -> bool:
+        """Plan from `state` (3, dofs) to (p, v, a) in at least `duration` s (None: as fast as the limits allow);
+        False if Ruckig found no trajectory."""
         inp = self.inp
         self._set_current(state)
         inp.control_interface = ControlInterface.Position
@@ -89,7 +90,8 @@ class Segment:
 
     def joints_rest_at(self, state: np.ndarray, p, duration: float) -> None:
         """Joints to `p` at rest, in at least `duration` s (late if it must); a stop if even that is refused."""
-        if not self.joints.to(state[:, :6], p, None, None, duration):
+        if not self.joints.to(state[:, :6], p, None, None, duration) and not self.joints.to(state[:, :6], p, None,
+                                                                                             None, None):
             self.joints_brake(state)
 
     def joints_brake(self, state: np.ndarray) -> None:
@@ -98,11 +100,14 @@ class Segment:
             raise RuntimeError(f"Ruckig cannot stop from {state[:, :6]}: the state is outside the limits")
 
     def gripper_to(self, state: np.ndarray, p: float, v: float, duration: float) -> None:
-        """Gripper to `p` with velocity `v`, on time, else to `p` at rest (late), else a stop."""
+        """Gripper to `p` with velocity `v`, on time and inside [0, 1]; else to `p` at rest as fast as it can (a
+        stretched profile could overshoot the stroke's end); else a stop."""
         g = state[:, 6:]
         if self.gripper.to(g, [p], [v], None, duration) and self.gripper.traj.duration <= duration + _ON_TIME:
-            return
-        if not self.gripper.to(g, [p], None, None, duration):
+            extrema = self.gripper.traj.position_extrema[0]
+            if extrema.min >= -_TINY and extrema.max <= 1.0 + _TINY:
+                return
+        if not self.gripper.to(g, [p], None, None, None):
             self.fallbacks += 1
             self.gripper.brake(g)
 

@@ -57,7 +57,7 @@ class InverseKinematics:
 
     def __init__(self, arm: ArmSpec, config: IKConfig = IKConfig(), frame: str = "tcp"):
         self.arm, self.config, self.frame = arm, config, frame
-        self.model, groups = build_ik_model(arm, config.table_height)
+        self.model, self.collision_groups = build_ik_model(arm, config.table_height)
         sites = [self.model.site(i).name for i in range(self.model.nsite)]
         require(frame in sites, "ik.frame", f"{frame!r} is not a site of {arm.name}", f"use one of {sites}")
         self.configuration = mink.Configuration(self.model)
@@ -67,7 +67,7 @@ class InverseKinematics:
             mink.ConfigurationLimit(self.model),
             mink.VelocityLimit(self.model, dict(zip(arm.joint_names, arm.v_max))),
             mink.CollisionAvoidanceLimit(
-                self.model, [(list(a), list(b)) for a, b in groups.pairs],
+                self.model, [(list(a), list(b)) for a, b in self.collision_groups.pairs],
                 minimum_distance_from_collisions=config.collision_margin,
                 collision_detection_distance=config.collision_detection,
             ),
@@ -90,7 +90,9 @@ class InverseKinematics:
         try:
             velocity = mink.solve_ik(self.configuration, self.tasks, dt, solver="daqp", limits=self.limits)
         except mink.NoSolutionFound as err:
-            raise KinematicsError(f"IK for {self.frame!r}: the QP has no solution ({err})") from None
+            q = np.array2string(self.configuration.q, precision=3)
+            raise KinematicsError(f"IK for {self.frame!r}: the QP has no solution at q = {q} ({err}); the joints are "
+                                  "past a limit or the arm is already in collision there") from None
         self.configuration.integrate_inplace(velocity, dt)
 
     def step(self, q: np.ndarray, target: np.ndarray, dt: float, posture: np.ndarray | None = None) -> np.ndarray:
@@ -105,6 +107,7 @@ class InverseKinematics:
         Raises KinematicsError when the pose error does not reach the tolerances (unreachable, limited or blocked).
         """
         cfg = self.config
+        q_init = np.clip(np.asarray(q_init, dtype=float), self.arm.q_min, self.arm.q_max)  # only a guess
         self._set(target, q_init, posture)
         pos_err, rot_err = self._errors()
         for iteration in range(1, cfg.max_iterations + 1):

@@ -1,0 +1,95 @@
+"""IK with mink: reachable targets are reached (checked by the other engine), unreachable ones raise, never a
+silent best effort; limits and collision avoidance hold."""
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
+
+from stack.description import arm_spec
+from stack.errors import ConfigError, KinematicsError
+from stack.kinematics.ik import IKConfig, InverseKinematics
+from stack.kinematics.model import ArmModel
+
+ARM = arm_spec("nova5")
+IK = InverseKinematics(ARM)
+FK = ArmModel(ARM)
+_DATA = mujoco.MjData(IK.model)
+_FROMTO = np.zeros(6)
+
+
+def clearance(q: np.ndarray) -> float:
+    """Smallest distance between the guarded geom pairs at q (negative: penetration)."""
+    _DATA.qpos[:] = q
+    mujoco.mj_kinematics(IK.model, _DATA)
+    worst = np.inf
+    for group_a, group_b in IK.collision_groups.pairs:
+        for a in group_a:
+            for b in group_b:
+                worst = min(worst, mujoco.mj_geomDistance(IK.model, _DATA, IK.model.geom(a).id,
+                                                          IK.model.geom(b).id, 1.0, _FROMTO))
+    return worst
+
+
+def pose_error(q, target):
+    pose = FK.transform(q, "tcp")
+    rot = np.linalg.norm(pin.log3(pose[:3, :3].T @ target[:3, :3]))
+    return np.linalg.norm(pose[:3, 3] - target[:3, 3]), rot
+
+
+@given(u=st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6), w=st.lists(st.floats(-1.0, 1.0), min_size=6,
+                                                                              max_size=6))
+def test_reachable_targets_are_reached_within_limits_and_clear_of_collisions(u, w):
+    goal = ARM.home + 0.8 * np.array(u)
+    assume(clearance(goal) > 0.02)  # a target pose the arm can take with room to spare
+    target = FK.transform(goal, "tcp")
+    start = goal + 0.2 * np.array(w)  # warm start, as when tracking a moving target
+    assume(clearance(start) > 0.02)
+    result = IK.solve(target, start)
+    position_error, orientation_error = pose_error(result.q, target)  # judged by Pinocchio, not mink
+    assert position_error <= IK.config.position_tolerance + 1e-9
+    assert orientation_error <= IK.config.orientation_tolerance + 1e-9
+    assert np.all(result.q >= ARM.q_min) and np.all(result.q <= ARM.q_max)
+    assert clearance(result.q) > 0.0
+
+
+def test_out_of_reach_raises_naming_target_and_residual():
+    target = FK.transform(ARM.home, "tcp")
+    target[:3, 3] = [1.6, 0.0, 0.4]
+    with pytest.raises(KinematicsError, match=r"\[1\.6 +0\. +0\.4\].*residual 0\.\d+ m"):
+        IK.solve(target, ARM.home)
+
+
+def test_a_target_under_the_table_is_refused_and_the_arm_stays_above_it():
+    target = FK.transform(ARM.home, "tcp")
+    target[2, 3] = -0.05  # 5 cm into the table, tool pointing down
+    with pytest.raises(KinematicsError, match="blocked by the table"):
+        IK.solve(target, ARM.home)
+    assert clearance(IK.configuration.q) > 0.0  # where the solver gave up, nothing penetrates
+
+
+def test_a_target_inside_the_arms_own_base_is_refused():
+    target = FK.transform(ARM.home, "tcp")
+    target[:3, 3] = [0.0, 0.0, 0.15]  # inside the base column
+    with pytest.raises(KinematicsError):
+        IK.solve(target, ARM.home)
+    assert clearance(IK.configuration.q) > 0.0
+
+
+def test_one_step_respects_the_velocity_limit():
+    target = FK.transform(ARM.home + 0.5, "tcp")
+    dt = 0.008
+    q = IK.step(ARM.home, target, dt)
+    assert np.all(np.abs(q - ARM.home) <= ARM.v_max * dt + 1e-9)
+    assert np.abs(q - ARM.home).max() > 0.5 * ARM.v_max[0] * dt  # and it does move toward the target
+
+
+def test_bad_targets_and_settings_name_the_problem():
+    with pytest.raises(KinematicsError, match="4x4"):
+        IK.solve(np.eye(3), ARM.home)
+    with pytest.raises(ConfigError, match="ik.position_tolerance"):
+        IKConfig(position_tolerance=0.0)
+    with pytest.raises(ConfigError, match="ik.frame"):
+        InverseKinematics(ARM, frame="elbow")
