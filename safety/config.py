@@ -104,13 +104,17 @@ class TeleopGuardConfig:
     engage_threshold: float = 0.3  # rad: refuse to engage while any joint of leader and follower differs more
     ramp_rate: float = 0.5  # rad/s: the command moves from the follower's pose to the leader's no faster
     abort_gap: float = 0.5  # rad: once engaged, a leader-follower gap beyond this disengages
+    gripper_ramp_rate: float = 1.0  # opening per second while ramping in (full stroke in 1 s)
 
     def __post_init__(self):
         require(0 < self.engage_threshold <= 0.8, "safety.teleop.engage_threshold",
                 f"must be in (0, 0.8] rad, got {self.engage_threshold}", "use 0.3 (GELLO allows at most 0.8)")
         require(0 < self.ramp_rate <= 2.0, "safety.teleop.ramp_rate", f"must be in (0, 2] rad/s, got {self.ramp_rate}",
                 "use 0.5")
-        require(self.abort_gap > 0, "safety.teleop.abort_gap", f"must be > 0 rad, got {self.abort_gap}", "use 0.5")
+        require(self.abort_gap > self.engage_threshold, "safety.teleop.abort_gap",
+                f"must exceed engage_threshold ({self.engage_threshold} rad), got {self.abort_gap}", "use 0.5")
+        require(0 < self.gripper_ramp_rate <= 10, "safety.teleop.gripper_ramp_rate",
+                f"must be in (0, 10] per s, got {self.gripper_ramp_rate}", "use 1.0")
 
 
 @dataclass(frozen=True)

@@ -75,6 +75,8 @@ class TeleopGuard:
             limit = self.config.ramp_rate * self.dt
             np.subtract(leader, self._command, out=self._step)
             np.clip(self._step, -limit, limit, out=self._step)
+            grip = self.config.gripper_ramp_rate * self.dt
+            self._step[6] = min(max(leader[6] - self._command[6], -grip), grip)
             self._command += self._step
             if np.all(np.abs(leader - self._command) <= 1e-12):
                 self.phase = TeleopPhase.ENGAGED
@@ -84,14 +86,19 @@ class TeleopGuard:
 
 
 class GuardedTeleop:
-    """A TargetSource: the leader's pose through a TeleopGuard; holds the follower's pose while not engaged."""
+    """A TargetSource: the leader's pose through a TeleopGuard; while not engaged it holds the pose the follower
+    had when the guard stopped commanding (latched, so the hold cannot creep after the measurement)."""
 
     def __init__(self, read_leader: Callable[[], np.ndarray], guard: TeleopGuard):
         self.read_leader, self.guard = read_leader, guard
         self.last: TeleopStep | None = None
+        self._hold: np.ndarray | None = None
 
     def next_target(self, state: RobotState, tick: int, t: float) -> Proposal:
         self.last = self.guard.step(self.read_leader(), np.asarray(state.q, dtype=float), state.gripper)
-        if self.last.command is None:
-            return Proposal(np.append(state.q, state.gripper))
-        return Proposal(self.last.command)
+        if self.last.command is not None:
+            self._hold = None
+            return Proposal(self.last.command)
+        if self._hold is None:
+            self._hold = np.append(state.q, state.gripper)
+        return Proposal(self._hold)
