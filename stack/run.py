@@ -7,9 +7,12 @@ Defaults are embedded: no config file, no hardware and no network are needed for
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
+import signal
 import sys
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -146,7 +149,8 @@ def run_episode(config: RunConfig) -> EpisodeResult:
             loop = ControlLoop(driver, supervisor, executor, clock, config.loop.servo_rate_hz,
                                (tap, *observers))
             try:
-                report = loop.run(max_ticks=round(config.loop.max_duration_s * config.loop.servo_rate_hz))
+                with ctrl_c_stops(loop):
+                    report = loop.run(max_ticks=round(config.loop.max_duration_s * config.loop.servo_rate_hz))
             finally:
                 tap.close()  # the last block, cut short by the episode's end
             driver.stop()
@@ -172,6 +176,30 @@ def run_episode(config: RunConfig) -> EpisodeResult:
     )
 
 
+@contextlib.contextmanager
+def ctrl_c_stops(loop: ControlLoop):
+    """While running: the first Ctrl-C asks the loop for a protective stop and a clean end of the episode; a
+    second one raises KeyboardInterrupt, which the loop turns into an e-stop."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    presses = 0
+
+    def on_interrupt(signum, frame):
+        nonlocal presses
+        presses += 1
+        if presses > 1:
+            raise KeyboardInterrupt
+        print("Ctrl-C: protective stop (press Ctrl-C again for an e-stop)", file=sys.stderr)
+        loop.request_stop("Ctrl-C: protective stop")
+
+    previous = signal.signal(signal.SIGINT, on_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _chunk_execution(config: RunConfig, arm: ArmSpec, supervisor: SafetySupervisor, recorder: Recorder | None
                      ) -> tuple[ChunkExecutor, ExecutedActionTap]:
     """The scripted motion as chunks (the policy's stand-in) -> ChunkExecutor, with the executed-action tap."""
@@ -182,8 +210,8 @@ def _chunk_execution(config: RunConfig, arm: ArmSpec, supervisor: SafetySupervis
     feed = InlineChunkFeed(source)  # the twin runs in simulated time; a real policy goes through ThreadedChunkFeed
     on_step = None
     if recorder is not None:
-        def on_step(record, action):
-            recorder.record_executed(record.state.stamp_ns, action, round(record.t * ex.action_rate_hz))
+        def on_step(record, action, valid):
+            recorder.record_executed(record.state.stamp_ns, action, round(record.t * ex.action_rate_hz), valid)
     tap = ExecutedActionTap(ex.block, feed.feed_executed, stopped=lambda: not supervisor.state.moving_allowed,
                             on_step=on_step)
     return ChunkExecutor(arm, ex, config.loop.servo_rate_hz, feed, tap), tap
@@ -193,12 +221,12 @@ def summarize(config: RunConfig, result: EpisodeResult) -> str:
     r = result.report
     lines = [
         f"robot {config.robot} ({config.arm}): {'finished' if r.finished else 'stopped'} after {r.duration_s:.2f} s "
-        f"of robot time in {r.wall_s:.2f} s wall ({r.duration_s / max(r.wall_s, 1e-9):.1f}x real time)",
+        f"of robot time in {r.wall_s:.2f} s wall ({r.duration_s / max(r.wall_s, 1e-9):.1f}x real time)"
+        + (f" ({r.stopped_by})" if r.stopped_by else ""),
         f"servo loop: {r.timing.describe()}",
         f"observers (recorder, twin cameras) per tick: p50 {r.observer_timing.work_p50_s * 1e3:.3f} ms, "
         f"max {r.observer_timing.work_max_s * 1e3:.3f} ms",
-        f"safety: {result.supervisor.state.value}, {len(result.supervisor.events)} events"
-        + "".join(f"\n  tick {e.tick}: {e.kind}: {e.reason}" for e in result.supervisor.events[:10]),
+        _safety_summary(result.supervisor),
         f"final tracking error: {np.degrees(result.tracking_error_rad):.3f} deg",
     ]
     if result.execution is not None:
@@ -209,6 +237,21 @@ def summarize(config: RunConfig, result: EpisodeResult) -> str:
     if result.log is not None:
         problem = f"; LOG ERROR: {result.log.error}" if result.log.error else ""
         lines.append(f"log: {result.log.path} ({result.log.total} messages, {result.log.dropped} dropped{problem})")
+    return "\n".join(lines)
+
+
+def _safety_summary(supervisor: SafetySupervisor, shown: int = 10) -> str:
+    """The final state, then every state transition with its reason (interventions without one are counted)."""
+    events = supervisor.events
+    transitions = [e for e in events if e.from_state != e.to_state or e.kind in ("reset", "estop")]
+    others = len(events) - len(transitions)
+    lines = [f"safety: {supervisor.state.value}, {len(transitions)} transitions, {others} other events"]
+    lines += [f"  {e.describe()}" for e in transitions[:shown]]
+    if len(transitions) > shown:
+        lines.append(f"  ... {len(transitions) - shown} more in the log")
+    if others:
+        first = next(e for e in events if e not in transitions)
+        lines.append(f"  first other event: {first.describe()}")
     return "\n".join(lines)
 
 
@@ -225,6 +268,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     text = summarize(config, result)
     print(text.splitlines()[0] if args.quiet else text)
+    if result.report.stopped_by:
+        return 130  # stopped by the operator (Ctrl-C): a clean exit, the conventional code for SIGINT
     return 0 if result.report.finished else 1
 
 

@@ -111,11 +111,8 @@ class ChunkExecutor:
         self._mark_step(tick, entry)
         self.stats.ticks += 1
         self.stats.stale_ticks += stale
-        target = entry[0].copy()
         lookahead = self._buf[self._read + 1: self._read + 1 + self.lookahead, 0].copy()
-        np.clip(target[6:], 0.0, 1.0, out=target[6:])  # Ruckig's rounding must not ask for an opening of 1 + 1e-12
-        np.clip(lookahead[:, 6], 0.0, 1.0, out=lookahead[:, 6])
-        return Proposal(target, lookahead, stale)
+        return Proposal(entry[0].copy(), lookahead, stale)
 
     def submit(self, chunk: np.ndarray, start_time: float) -> None:
         """Replace the rest of the current chunk by `chunk` (H, 7), row 0 due at loop time `start_time` (s)."""

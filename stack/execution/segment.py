@@ -24,8 +24,13 @@ _ON_TIME = 1e-9  # s of slack when comparing a trajectory's duration with the ti
 _TINY = 1e-9
 
 
-def _snap(values: np.ndarray) -> np.ndarray:
-    return np.where(np.abs(values) < _TINY, 0.0, values)
+def _snap(values: list[float]) -> list[float]:
+    return [0.0 if -_TINY < x < _TINY else x for x in values]
+
+
+def _bounded(values, caps: list[float]) -> list[float]:
+    """`values` clipped to +-caps, tiny ones made zero (plain lists: numpy costs more than it saves on 6 numbers)."""
+    return [c if x > c else -c if x < -c else 0.0 if -_TINY < x < _TINY else x for x, c in zip(values, caps)]
 
 
 class _Axis:
@@ -38,20 +43,19 @@ class _Axis:
         self.inp.max_velocity, self.inp.max_acceleration, self.inp.max_jerk = list(v_max), list(a_max), list(j_max)
         self.inp.synchronization = Synchronization.Time
         self.traj = Trajectory(dofs)
-        self.v_cap = np.asarray(v_max, dtype=float) * 0.999  # Ruckig rejects targets at or past the limits
-        self.a_cap = np.asarray(a_max, dtype=float) * 0.999
+        self.v_cap = [0.999 * x for x in v_max]  # Ruckig rejects targets at or past the limits
+        self.a_cap = [0.999 * x for x in a_max]
         self.zero = [0.0] * dofs
 
     def to(self, state: np.ndarray, p, v, a, duration: float | None) -> bool:
         """Plan from `state` (3, dofs) to (p, v, a) in at least `duration` s (None: as fast as the limits allow);
         False if Ruckig found no trajectory."""
         inp = self.inp
-        self._set_current(state)
+        current = self._set_current(state)
         inp.control_interface = ControlInterface.Position
-        p = np.asarray(p, dtype=float)
-        inp.target_position = list(np.where(np.abs(p - state[0]) < _TINY, state[0], p))
-        inp.target_velocity = self.zero if v is None else list(_snap(np.clip(v, -self.v_cap, self.v_cap)))
-        inp.target_acceleration = self.zero if a is None else list(_snap(np.clip(a, -self.a_cap, self.a_cap)))
+        inp.target_position = [c if -_TINY < x - c < _TINY else x for x, c in zip(np.asarray(p).tolist(), current)]
+        inp.target_velocity = self.zero if v is None else _bounded(np.asarray(v).tolist(), self.v_cap)
+        inp.target_acceleration = self.zero if a is None else _bounded(np.asarray(a).tolist(), self.a_cap)
         inp.minimum_duration = duration
         return self._calculate()
 
@@ -64,10 +68,12 @@ class _Axis:
         inp.minimum_duration = None
         return self._calculate()
 
-    def _set_current(self, state: np.ndarray) -> None:
+    def _set_current(self, state: np.ndarray) -> list[float]:
         inp = self.inp
-        inp.current_position = list(state[0])
-        inp.current_velocity, inp.current_acceleration = list(_snap(state[1])), list(_snap(state[2]))
+        current, velocity, acceleration = state.tolist()
+        inp.current_position = current
+        inp.current_velocity, inp.current_acceleration = _snap(velocity), _snap(acceleration)
+        return current
 
     def _calculate(self) -> bool:
         try:
@@ -83,6 +89,7 @@ class Segment:
         self.joints = _Axis(v_max, a_max, j_max)
         self.gripper = _Axis(*(np.array([x]) for x in gripper_limits))
         self.fallbacks = 0  # plans Ruckig refused, replaced by a stop
+        self._gripper_still: float | None = None  # the gripper holds here (no Ruckig needed)
 
     def joints_to(self, state: np.ndarray, p, v, a, duration: float) -> bool:
         """Joints from `state` (3, 7) to (p, v, a) (6 each) in `duration` s; True if planned and on time."""
@@ -103,6 +110,10 @@ class Segment:
         """Gripper to `p` with velocity `v`, on time and inside [0, 1]; else to `p` at rest as fast as it can (a
         stretched profile could overshoot the stroke's end); else a stop."""
         g = state[:, 6:]
+        self._gripper_still = None
+        if p == g[0, 0] and -_TINY < v < _TINY and g[1, 0] == 0.0 and g[2, 0] == 0.0:  # at rest, on target: stay
+            self._gripper_still = float(p)
+            return
         if self.gripper.to(g, [p], [v], None, duration) and self.gripper.traj.duration <= duration + _ON_TIME:
             extrema = self.gripper.traj.position_extrema[0]
             if extrema.min >= -_TINY and extrema.max <= 1.0 + _TINY:
@@ -114,6 +125,7 @@ class Segment:
     def hold(self, state: np.ndarray) -> None:
         """Stop everything as fast as the limits allow (at rest already: stay)."""
         self.joints.brake(state[:, :6])
+        self._gripper_still = None
         self.gripper.brake(state[:, 6:])
 
     def sample(self, elapsed: float, out: np.ndarray) -> None:
@@ -121,7 +133,10 @@ class Segment:
 
         Past its end a trajectory continues at its final velocity, so only a segment ending at rest (a hold) is
         sampled there."""
-        jp, jv, ja = self.joints.traj.at_time(elapsed)
-        gp, gv, ga = self.gripper.traj.at_time(elapsed)
-        out[0, :6], out[1, :6], out[2, :6] = jp, jv, ja
-        out[0, 6], out[1, 6], out[2, 6] = gp[0], gv[0], ga[0]
+        out[:, :6] = self.joints.traj.at_time(elapsed)
+        if self._gripper_still is None:
+            out[:, 6:] = self.gripper.traj.at_time(elapsed)
+            if not 0.0 <= out[0, 6] <= 1.0:  # a rounding hair past the stroke's end (plans stay inside it)
+                out[0, 6] = min(max(out[0, 6], 0.0), 1.0)
+        else:
+            out[0, 6], out[1, 6], out[2, 6] = self._gripper_still, 0.0, 0.0

@@ -26,8 +26,9 @@ class ExecutedActionTap:
 
     def __init__(self, block: int, deliver: Callable[[np.ndarray, np.ndarray], None],
                  stopped: Callable[[], bool] = lambda: False, width: int = 7,
-                 on_step: Callable[["TickRecord", np.ndarray], None] | None = None):
-        """`deliver(block, mask)` gets each block; `on_step(record, action)` (optional: the recorder) each step."""
+                 on_step: Callable[["TickRecord", np.ndarray, bool], None] | None = None):
+        """`deliver(block, mask)` gets each block; `on_step(record, action, valid)` (optional: the recorder) gets
+        every action step, valid False under a safety stop."""
         self.block, self.deliver, self.stopped, self.on_step = block, deliver, stopped, on_step
         self._rows = np.zeros((block, width))
         self._count = 0
@@ -57,7 +58,10 @@ class ExecutedActionTap:
         if self._due_tick != record.tick:
             return
         self._due_tick = None
-        if not self._open or self.stopped():
+        stopped = self.stopped()
+        if self.on_step is not None:
+            self.on_step(record, np.append(record.approved.q, record.approved.gripper), not stopped)
+        if not self._open or stopped:
             return
         if self._count == self.block:  # more steps than a block holds: keep the most recent
             self._rows[:-1] = self._rows[1:]
@@ -67,8 +71,6 @@ class ExecutedActionTap:
         row[:-1] = record.approved.q
         row[-1] = record.approved.gripper
         self._count += 1
-        if self.on_step is not None:
-            self.on_step(record, row.copy())
 
     def close(self) -> None:
         """Episode end: deliver the open block (padded and masked); later calls do nothing."""
