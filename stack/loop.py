@@ -123,8 +123,12 @@ class ControlLoop:
                 self.observer_timer.record(time.perf_counter() - control_done, 0.0)
                 tick += 1
         except KeyboardInterrupt:
-            stopped_by = "interrupted (Ctrl-C)"
-            self.supervisor.protective_stop(tick, stopped_by)
+            if self._stop_request:  # a stop was already asked for (first Ctrl-C): this is the second
+                self.supervisor.estop(tick, "second interrupt (Ctrl-C) before the stop began")
+                stopped_by = self._stop_request
+            else:
+                stopped_by = "interrupted (Ctrl-C)"
+                self.supervisor.protective_stop(tick, stopped_by)
         except DriverFault as err:
             self.supervisor.driver_failed(tick, err)
             raise
