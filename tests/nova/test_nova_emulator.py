@@ -105,6 +105,19 @@ def test_movj_runs_then_servoj_is_refused_until_enable(raw, controller):
     assert raw.error("ServoJ(" + ",".join(f"{v:.3f}" for v in target) + ")") == 0
 
 
+def test_servoj_reaches_its_target_over_its_t(raw, controller):
+    raw.ask("EnableRobot()")
+    start = np.degrees(controller.joint_positions())
+    target = start + np.array([12.0, 0, 0, 0, 0, 0])
+    began = time.monotonic()
+    assert raw.error("ServoJ(" + ",".join(f"{v:.4f}" for v in target) + ",t=0.5)") == 0
+    time.sleep(0.25 - (time.monotonic() - began))
+    halfway = np.degrees(controller.joint_positions())[0]
+    assert start[0] + 2.0 < halfway < target[0] - 2.0  # on its way, not there yet: the motion takes t
+    time.sleep(0.5)
+    np.testing.assert_allclose(np.degrees(controller.joint_positions()), target, atol=0.3)
+
+
 @pytest.mark.parametrize("command, error_id", [
     ("NoSuchCommand()", -10000),
     ("hello\n", -10000),
