@@ -68,12 +68,13 @@ class SceneView:
     # --- contacts ----------------------------------------------------------------------------------------------
     def refresh(self) -> None:
         """Snapshot which bodies touch which (call once per update, after physics stepped)."""
-        pairs = set()
-        bodies = self.model.geom_bodyid
-        for contact in self.data.contact[: self.data.ncon]:
-            a, b = int(bodies[contact.geom1]), int(bodies[contact.geom2])
-            pairs.add((a, b) if a < b else (b, a))
-        self._pairs = pairs
+        n = self.data.ncon
+        if n == 0:
+            self._pairs = set()
+            return
+        bodies = self.model.geom_bodyid[self.data.contact.geom[:n]]  # (n, 2), one vectorised read
+        low, high = bodies.min(axis=1), bodies.max(axis=1)
+        self._pairs = set(zip(low.tolist(), high.tolist()))
 
     def touching(self, a: int, b: int) -> bool:
         return ((a, b) if a < b else (b, a)) in self._pairs

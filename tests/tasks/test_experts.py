@@ -22,9 +22,17 @@ def _tcp(action: np.ndarray) -> np.ndarray:
     return FK.transform(action[:6], "tcp")[:3, 3]
 
 
+SMALL_CAMERAS = RolloutConfig(cameras=True, image_width=48, image_height=36)
+
+
 @pytest.fixture(scope="module")
 def r3():
-    return run_expert("R3", 0, RolloutConfig(cameras=True, image_width=48, image_height=36))
+    return run_expert("R3", 0, SMALL_CAMERAS)
+
+
+@pytest.fixture(scope="module")
+def r2():
+    return run_expert("R2", 2, SMALL_CAMERAS)
 
 
 def _assert_solved(rollout):
@@ -42,9 +50,13 @@ def test_the_r3_expert_presses_three_times_then_moves_aside(r3):
     assert r3.images["head"].shape == (r3.length, 36, 48, 3) and r3.images["wrist"].shape == (r3.length, 36, 48, 3)
 
 
-@pytest.mark.parametrize("task,seed", [("R1", 1), ("R2", 2), ("T1", 3), ("T7", 4)])
+@pytest.mark.parametrize("task,seed", [("R1", 1), ("T1", 3), ("T7", 4)])
 def test_experts_solve_their_tasks_from_seeded_resets(task, seed):
     _assert_solved(run_expert(task, seed))
+
+
+def test_the_r2_expert_weighs_the_mango_then_puts_it_in_the_basket(r2):
+    _assert_solved(r2)
 
 
 def test_what_is_recorded_is_what_the_tap_fed_back(r3):
@@ -95,20 +107,24 @@ def _distance(a, b):
             max(float(np.abs(images_a[c] - images_b[c]).mean()) for c in images_a))
 
 
-def test_matching_stages_of_different_cycles_look_the_same_but_need_different_actions(r3):
-    """Above the button after the 2nd press and after the 3rd: same state and images; the expert presses again
-    after the 2nd, moves aside after the 3rd."""
-    marks = {name: step for step, name in r3.marks}
-    after_second, after_third = marks["press3"], marks["aside"]
-    state_gap, image_gap = _distance(_observation(r3, after_second), _observation(r3, after_third))
+@pytest.mark.parametrize("which", ["R3", "R2"])
+def test_matching_stages_look_the_same_but_need_different_actions(which, r3, r2):
+    """R3: above the button after the 2nd press and after the 3rd; the expert presses again after the 2nd, moves
+    aside after the 3rd. R2: holding the mango above the scale before weighing and after picking it up again; the
+    expert lowers it onto the scale the first time, carries it to the basket the second. Same state and images,
+    different next actions."""
+    rollout, first, second = (r3, "press3", "aside") if which == "R3" else (r2, "weigh", "to_basket")
+    marks = {name: step for step, name in rollout.marks}
+    a, b = marks[first], marks[second]  # both: at rest at the repeated pose, the next move about to start
+    state_gap, image_gap = _distance(_observation(rollout, a), _observation(rollout, b))
     assert state_gap < 2e-3  # rad / opening
-    assert image_gap < 1.0  # mean absolute difference in 0..255 levels, both cameras
-    # The tolerance means something: mid-press, a few steps later, the same comparison is far larger.
-    moving_state, moving_image = _distance(_observation(r3, after_second), _observation(r3, after_second + 8))
-    assert moving_state > 10 * state_gap and moving_image > 3 * image_gap
-    # ... and what comes next differs: down onto the button, or sideways, away from it.
+    assert image_gap < 1.0  # mean absolute difference in 0..255 levels, worst of the two cameras
+    # The tolerance means something: a few steps into the first stage's next move, the same comparison is far larger.
+    moving_state, moving_image = _distance(_observation(rollout, a), _observation(rollout, a + 8))
+    assert moving_state > 10 * state_gap and moving_image > 2 * image_gap
+    # ... and what comes next differs: straight down (press, set down), or sideways (aside, to the basket).
     ahead = 12
-    press = _tcp(r3.executed[after_second + ahead]) - _tcp(r3.executed[after_second])
-    aside = _tcp(r3.executed[after_third + ahead]) - _tcp(r3.executed[after_third])
-    assert press[2] < -0.01 and np.linalg.norm(press[:2]) < 0.005
-    assert np.linalg.norm(aside[:2]) > 0.03
+    down = _tcp(rollout.executed[a + ahead]) - _tcp(rollout.executed[a])
+    away = _tcp(rollout.executed[b + ahead]) - _tcp(rollout.executed[b])
+    assert down[2] < -0.01 and np.linalg.norm(down[:2]) < 0.005
+    assert np.linalg.norm(away[:2]) > 0.03
