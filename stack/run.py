@@ -145,7 +145,7 @@ def run_episode(config: RunConfig) -> EpisodeResult:
             supervisor.start(driver.read_state())
             if recorder is not None:
                 recorder.watch_safety(supervisor)
-            executor, tap = _chunk_execution(config, arm, supervisor, recorder)
+            executor, tap, feed = _chunk_execution(config, arm, supervisor, recorder)
             loop = ControlLoop(driver, supervisor, executor, clock, config.loop.servo_rate_hz,
                                (tap, *observers))
             try:
@@ -153,6 +153,7 @@ def run_episode(config: RunConfig) -> EpisodeResult:
                     report = loop.run(max_ticks=round(config.loop.max_duration_s * config.loop.servo_rate_hz))
             finally:
                 tap.close()  # the last block, cut short by the episode's end
+                feed.close()
             driver.stop()
             driver.disable()
     finally:
@@ -201,20 +202,24 @@ def ctrl_c_stops(loop: ControlLoop):
 
 
 def _chunk_execution(config: RunConfig, arm: ArmSpec, supervisor: SafetySupervisor, recorder: Recorder | None
-                     ) -> tuple[ChunkExecutor, ExecutedActionTap]:
-    """The scripted motion as chunks (the policy's stand-in) -> ChunkExecutor, with the executed-action tap."""
+                     ) -> tuple[ChunkExecutor, ExecutedActionTap, InlineChunkFeed]:
+    """The scripted motion as chunks (the policy's stand-in) -> ChunkExecutor, with the executed-action tap.
+
+    The script makes a chunk in about 0.5 ms, pure Python: inline on the servo thread costs less than a worker thread
+    would (which takes the GIL from the servo thread). A policy (torch, which releases the GIL, and slow) goes
+    through stack.execution.feeds.ThreadedChunkFeed instead."""
     ex = config.execution
     source = ScriptedChunkSource(arm, demo_waypoints(arm), ex)
     if recorder is not None:
         source = RecordedChunkSource(source, recorder, ex.action_rate_hz)  # every chunk into the log
-    feed = InlineChunkFeed(source)  # the twin runs in simulated time; a real policy goes through ThreadedChunkFeed
+    feed = InlineChunkFeed(source)
     on_step = None
     if recorder is not None:
         def on_step(record, action, valid):
             recorder.record_executed(record.state.stamp_ns, action, round(record.t * ex.action_rate_hz), valid)
     tap = ExecutedActionTap(ex.block, feed.feed_executed, stopped=lambda: not supervisor.state.moving_allowed,
                             on_step=on_step)
-    return ChunkExecutor(arm, ex, config.loop.servo_rate_hz, feed, tap), tap
+    return ChunkExecutor(arm, ex, config.loop.servo_rate_hz, feed, tap), tap, feed
 
 
 def summarize(config: RunConfig, result: EpisodeResult) -> str:
