@@ -18,7 +18,7 @@ class ExecutionConfig:
     gripper_velocity: float = 2.0  # opening units/s (full stroke in 0.5 s, as the twin's gripper)
     gripper_acceleration: float = 20.0  # units/s^2
     gripper_jerk: float = 400.0  # units/s^3
-    smoothing_window: int = 9  # rows per local polynomial fit of the chunk (1: none; see docs/execution.md)
+    smoothing_window: int = 11  # rows per local polynomial fit of the chunk (1: none; see docs/execution.md)
     smoothing_order: int = 3  # cubic: exact on smooth motion, filters row-to-row noise
     waypoint_acceleration: bool = True  # reach each action with the chunk's acceleration too, not only its velocity
     request_lead_steps: int = 0  # threaded sources: ask this many actions early, to hide inference time
@@ -38,7 +38,7 @@ class ExecutionConfig:
             value = getattr(self, name)
             require(value > 0, f"execution.{name}", f"must be > 0, got {value}", "use 2, 20 and 400")
         require(1 <= self.smoothing_window <= 25, "execution.smoothing_window",
-                f"must be in [1, 25] rows, got {self.smoothing_window}", "use 9, or 1 for no smoothing")
+                f"must be in [1, 25] rows, got {self.smoothing_window}", "use 11, or 1 for no smoothing")
         require(0 <= self.smoothing_order <= 5, "execution.smoothing_order",
                 f"must be in [0, 5], got {self.smoothing_order}", "use 3 (cubic)")
         require(0 <= self.request_lead_steps < self.block, "execution.request_lead_steps",

@@ -2,6 +2,7 @@
 worker thread that a slow source can never make the servo thread wait for."""
 
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -81,11 +82,12 @@ def test_a_slow_threaded_source_makes_the_arm_hold_never_wait(kit):
         assert all(p.stale for p in held)
         np.testing.assert_array_equal(held[-1].target, np.append(kit.ARM.home, 1.0))
         gate.set()
-        later = []
-        for k in range(100, 2000):
+        later, k = [], 100
+        deadline = time.monotonic() + 20.0  # a generous bound for a loaded machine, not a timing check
+        while executor.stats.chunks < 3 and time.monotonic() < deadline:
             later.append(executor.next_target(state, k, k * executor.dt))
-            if executor.stats.chunks >= 3:
-                break
+            k += 1
+            time.sleep(0.0002)  # give the worker the GIL now and then, as a paced servo loop does
     assert executor.stats.chunks >= 3
     assert threading.get_ident() not in source.threads  # the source never ran on the servo thread
     targets = np.array([p.target for p in held + later])
@@ -105,9 +107,13 @@ def test_a_failing_threaded_source_surfaces_on_the_servo_thread(kit):
     with ThreadedChunkFeed(Broken()) as feed:
         executor = kit.make_executor(feed=feed)
         state = kit.rest_state()
+        deadline = time.monotonic() + 20.0
         with pytest.raises(ChunkSourceError, match="policy exploded"):
-            for k in range(10_000):
+            k = 0
+            while time.monotonic() < deadline:
                 executor.next_target(state, k, k * executor.dt)
+                k += 1
+                time.sleep(0.0002)
 
 
 def test_request_lead_asks_early_to_hide_inference_time(kit):
