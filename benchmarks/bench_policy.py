@@ -1,12 +1,13 @@
 """Benchmark of the ActMem policy: plug-in size, inference cost per chunk, memory update cost vs episode length.
 
-Prints figures, asserts nothing about time (a loaded machine is slower, not wrong):
+Prints figures, asserts nothing about time (a loaded machine is slower, not wrong). Calls are interleaved and
+the fastest of --repeats rounds is reported, the least disturbed by other processes:
   1. plug-in parameters as a share of the base, at pi0.5's shape (counted on the meta device) and at the default
      "small" configuration;
   2. time per chunk of ActMem vs the base (PolicyRunner.act; and act + feed_executed), the same weights and noise;
   3. memory update cost per block after 10 and after 10,000 blocks of history (it should not grow).
 
-  python benchmarks/bench_policy.py [--repeats 30] [--threads N]
+  python benchmarks/bench_policy.py [--repeats 50] [--threads 1]
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from policies.plugin.actmem import ActMem
 from policies.transforms import Normalization, NormStats
 
 SIGLIP_SO400M = 0.43e9  # pi0.5's vision tower (approximate published size); our stand-in is a small conv encoder
-GEMMA_EMBEDDING = 257_152 * 2048  # PaliGemma's token embedding; our prefix uses 257 byte tokens
+GEMMA_EMBEDDING = 257_152 * 2048  # PaliGemma's token embedding; ours hashes words into 4,096 ids
 
 
 def share(base_cfg, plugin_cfg, device: str) -> tuple[int, int]:
@@ -50,12 +51,12 @@ def timed(fns: dict[str, callable], repeats: int) -> dict[str, list[float]]:
 
 
 def ratio(times: dict[str, list[float]], a: str, b: str) -> float:
-    """Median over rounds of time(a) / time(b), the paired figure."""
-    return statistics.median(x / y for x, y in zip(times[a], times[b]))
+    """min time(a) / min time(b): the least disturbed call of each (timeit's advice on a shared machine)."""
+    return min(times[a]) / min(times[b])
 
 
 def ms(times: list[float]) -> str:
-    return f"{1e3 * statistics.median(times):.2f} ms"
+    return f"{1e3 * min(times):.2f} ms"
 
 
 def unit_norm(object_dim: int) -> Normalization:
@@ -117,11 +118,11 @@ def memory_costs(history_blocks: tuple[int, ...], repeats: int) -> dict[str, lis
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--repeats", type=int, default=30)
-    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    parser.add_argument("--repeats", type=int, default=50)
+    parser.add_argument("--threads", type=int, default=1,
+                        help="torch threads (default 1: as fast for these sizes, steadier on a shared 2-core CPU)")
     args = parser.parse_args()
-    if args.threads:
-        torch.set_num_threads(args.threads)
+    torch.set_num_threads(args.threads)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, load average "
           f"{os.getloadavg()[0]:.1f}, {torch.get_num_threads()} torch threads, torch {torch.__version__}")
 
@@ -129,7 +130,7 @@ def main() -> int:
     extra, base = share(base_preset("pi05"), plugin_preset("pi05"), "meta")
     full = base + SIGLIP_SO400M + GEMMA_EMBEDDING
     print(f"  pi0.5 shape (18 layers, VLM 2048, AE 1024; d_m 1024, N 2, P 4): plug-in {extra / 1e6:.1f}M")
-    print(f"    share of our pi0.5-shaped base ({base / 1e9:.2f}B, byte tokens, conv encoder): "
+    print(f"    share of our pi0.5-shaped base ({base / 1e9:.2f}B, 4k hashed words, conv encoder): "
           f"{100 * extra / base:.2f}%")
     print(f"    share of pi0.5 with SigLIP-So400m and Gemma's embedding (~{full / 1e9:.2f}B): {100 * extra / full:.2f}%"
           "  (paper: 3.45%)")

@@ -45,7 +45,7 @@ class BaseConfig:
     image_patch: int = 8  # encoder stride: (image_size / image_patch)^2 tokens per camera
     encoder_channels: int = 32
     object_dim: int = 0  # length of Observation.objects in lowdim mode (0: state only)
-    max_text_tokens: int = 48  # instruction bytes (UTF-8) the prefix holds
+    max_text_tokens: int = 16  # instruction words and punctuation marks the prefix holds
     depth: int = 6
     vlm_width: int = 128
     vlm_mlp: int = 512
@@ -189,12 +189,12 @@ def _from_dict(cls: type, values: dict[str, Any]) -> Any:
 # meant for parameter counting on the meta device, not for training here.
 _BASE_PRESETS: dict[str, BaseConfig] = {
     "toy": BaseConfig(
-        horizon=8, exec_steps=4, image_size=16, image_patch=4, encoder_channels=8, max_text_tokens=32,
+        horizon=8, exec_steps=4, image_size=16, image_patch=4, encoder_channels=8, max_text_tokens=8,
         depth=3, vlm_width=32, vlm_mlp=64, expert_width=32, expert_mlp=64, num_heads=2, num_kv_heads=1, head_dim=16,
     ),
     "small": BaseConfig(),
     "pi05": BaseConfig(
-        horizon=50, exec_steps=10, image_size=224, image_patch=14, encoder_channels=64, max_text_tokens=200,
+        horizon=50, exec_steps=10, image_size=224, image_patch=14, encoder_channels=64, max_text_tokens=48,
         depth=18, vlm_width=2048, vlm_mlp=16384, expert_width=1024, expert_mlp=4096,
         num_heads=8, num_kv_heads=1, head_dim=256,
     ),

@@ -22,7 +22,8 @@ from policies.errors import ObservationError, ProtocolError
 from policies.observation import Observation
 from policies.plugin.actmem import ActMem
 from policies.plugin.memory import MemoryState
-from policies.transforms import Normalization, Transforms, tokenize
+from policies.tokenizer import tokenize
+from policies.transforms import Normalization, Transforms
 
 
 class PolicyRunner:

@@ -18,6 +18,7 @@ from policies.base.interface import ObsBatch
 from policies.config import ACTION_DIM, CAMERAS, BaseConfig
 from policies.errors import ObservationError
 from policies.observation import Observation
+from policies.tokenizer import tokenize
 
 MIN_STD = 1e-2  # floor for dimensions that barely move in the data (a fixed gripper), in their own units
 
@@ -74,19 +75,6 @@ class Normalization:
         if state is None or actions is None:
             raise KeyError(f"normalisation needs state_* and actions_* statistics, got {sorted(values)}")
         return cls(state, actions, stats("objects"))
-
-
-def tokenize(text: str, max_tokens: int) -> tuple[np.ndarray, np.ndarray]:
-    """UTF-8 bytes as tokens (1 + byte, 0 = padding): no vocabulary file, nothing to download."""
-    data = text.encode("utf-8")
-    if len(data) > max_tokens:
-        raise ObservationError(
-            f"instruction is {len(data)} UTF-8 bytes but BaseConfig.max_text_tokens is {max_tokens}: "
-            "shorten the instruction or train a base with a larger max_text_tokens"
-        )
-    ids = np.zeros(max_tokens, dtype=np.int64)
-    ids[: len(data)] = np.frombuffer(data, dtype=np.uint8).astype(np.int64) + 1
-    return ids, ids > 0
 
 
 class Transforms:

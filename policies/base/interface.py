@@ -40,7 +40,7 @@ class PrefixKV:
 class ObsBatch:
     """A batch of model-ready observations (already normalised and tokenised by policies/transforms.py).
 
-    images: (B, cameras, 3, S, S) in [-1, 1] or None (low-dim mode); text: (B, T) byte tokens, text_mask (B, T);
+    images: (B, cameras, 3, S, S) in [-1, 1] or None (low-dim mode); text: (B, T) word tokens, text_mask (B, T);
     state: (B, 7) normalised; objects: (B, k) normalised or None.
     """
 

@@ -1,4 +1,4 @@
-"""The prefix "VLM": camera patches, instruction bytes, robot state (and object poses) -> per-layer K/V.
+"""The prefix "VLM": camera patches, instruction words, robot state (and object poses) -> per-layer K/V.
 
 A small stand-in for PaliGemma with the same contract: the prefix attends within itself only (bidirectional,
 padding masked), and layer l's keys/values are kept for action-expert layer l. The last layer only produces
@@ -14,8 +14,8 @@ from torch import nn
 from policies.base.interface import KV, ObsBatch, PrefixKV
 from policies.base.layers import QKV, GatedMLP, RMSNorm, attention, merge_heads
 from policies.config import STATE_DIM, BaseConfig
+from policies.tokenizer import TEXT_VOCAB
 
-TEXT_VOCAB = 257  # 0 is padding, 1 + byte value otherwise
 
 
 class ImageEncoder(nn.Module):
@@ -52,7 +52,7 @@ class VLMLayer(nn.Module):
 
 
 class PrefixEncoder(nn.Module):
-    """Token layout: [head patches | wrist patches] (images mode) | text bytes | state | objects (lowdim mode)."""
+    """Token layout: [head patches | wrist patches] (images mode) | instruction words | state | objects (lowdim mode)."""
 
     def __init__(self, cfg: BaseConfig, num_cameras: int) -> None:
         super().__init__()

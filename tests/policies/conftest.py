@@ -12,7 +12,7 @@ from policies.base.model import FlowVLA
 from policies.config import ACTION_DIM, base_preset, plugin_preset
 from policies.synthetic import OBJECT_DIM, aliased_dataset
 from policies.training import TrainConfig, train_base, train_plugin
-from policies.transforms import tokenize
+from policies.tokenizer import tokenize
 
 
 @pytest.fixture(autouse=True)

@@ -11,7 +11,7 @@ from policies.base.interface import KV, ExpertParts, ObsBatch, run_expert
 from policies.base.model import FlowVLA
 from policies.config import base_preset, plugin_preset
 from policies.plugin.actmem import ActMem
-from policies.transforms import tokenize
+from policies.tokenizer import tokenize
 
 
 def plugin_cfg(**kw):

@@ -66,7 +66,7 @@ def test_call_protocol_is_enforced(parts):
         runner.feed_executed(block(0), FULL)
         runner.act(Observation(state=np.zeros(7, np.float32), instruction="other", objects=np.zeros(6, np.float32)))
     with pytest.raises(ObservationError, match="max_text_tokens"):
-        runner.reset("x" * 100)
+        runner.reset("lift " * 20)
 
 
 def test_feed_executed_validates_the_block(parts):

@@ -13,7 +13,8 @@ from policies.data import Episode, chunk_target, history_blocks, load_episodes, 
 from policies.errors import DataError, ObservationError
 from policies.synthetic import HOME, OBJECT_DIM, aliased_dataset, home_queries, main as synthetic_main
 from policies.training import TrainingSet, compute_normalization
-from policies.transforms import MIN_STD, Normalization, NormStats, Transforms, tokenize
+from policies.tokenizer import TEXT_VOCAB, tokenize
+from policies.transforms import MIN_STD, Normalization, NormStats, Transforms
 
 finite = st.floats(-10, 10, allow_nan=False, width=32)
 
@@ -47,11 +48,14 @@ def test_normalization_round_trips_through_a_dict():
         assert np.array_equal(getattr(back, key).std, getattr(norm, key).std)
 
 
-def test_tokenize_is_utf8_bytes_and_refuses_overflow():
-    ids, mask = tokenize("hé", 5)
-    assert list(ids) == [ord("h") + 1, 0xC3 + 1, 0xA9 + 1, 0, 0] and list(mask) == [True] * 3 + [False] * 2
+def test_tokenize_hashes_words_and_refuses_overflow():
+    ids, mask = tokenize("Press the button, twice.", 8)
+    assert list(mask) == [True] * 6 + [False] * 2 and np.all(ids[:6] < TEXT_VOCAB) and np.all(ids[6:] == 0)
+    again, _ = tokenize("press   THE button , twice .", 8)
+    assert np.array_equal(ids, again)  # case and spacing do not matter
+    assert ids[0] != ids[1] and ids[3] != ids[5]  # different words, different ids (here)
     with pytest.raises(ObservationError, match="max_text_tokens is 2"):
-        tokenize("abc", 2)
+        tokenize("lift the bowl", 2)
 
 
 def test_observation_transform_checks_the_model_needs_and_resizes_images():
