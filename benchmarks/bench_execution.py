@@ -147,7 +147,9 @@ def bench_tracking(arm, seconds):
     script, duration = scripted(arm)
     cases = [("smooth sway", lambda t: sway(arm, t), 0.0), ("sway, noisy rows (0.05 deg)", lambda t: sway(arm, t), 0.05),
              ("sway, noisy rows (0.2 deg)", lambda t: sway(arm, t), 0.2), ("main job's script", script, 0.0)]
-    variants = [("executor (default)", ExecutionConfig()),
+    variants = [("executor (default: 11-row cubic fits)", ExecutionConfig()),
+                ("  7-row fits", ExecutionConfig(smoothing_window=7)),
+                ("  15-row fits", ExecutionConfig(smoothing_window=15)),
                 ("  no smoothing (raw differences)", ExecutionConfig(smoothing_window=3, smoothing_order=2)),
                 ("  no acceleration targets", ExecutionConfig(waypoint_acceleration=False))]
     rate = 125.0
@@ -158,12 +160,12 @@ def bench_tracking(arm, seconds):
             targets, _, chunks, executor = run_executor(arm, config, rate, reference, length, noise)
             f = motion_figures(targets, reference, rate)
             stats = executor.stats
-            print(f"{label:34s}: error max {f['err_max_deg']:6.3f} deg, rms {f['err_rms_deg']:6.3f} deg; peak acc "
+            print(f"{label:38s}: error max {f['err_max_deg']:6.3f} deg, rms {f['err_rms_deg']:6.3f} deg; peak acc "
                   f"{f['peak_acc']:5.2f} rad/s^2, peak jerk {f['peak_jerk']:6.1f} rad/s^3; min speed at moving "
                   f"boundaries {stats.min_boundary_ratio:.0%} of the chunk's; {stats.fallbacks} fallbacks")
         linear = run_linear(ExecutionConfig(), rate, chunks, len(targets))
         f = motion_figures(linear, reference, rate)
-        print(f"{'linear interpolation':34s}: error max {f['err_max_deg']:6.3f} deg, rms {f['err_rms_deg']:6.3f} deg; "
+        print(f"{'linear interpolation':38s}: error max {f['err_max_deg']:6.3f} deg, rms {f['err_rms_deg']:6.3f} deg; "
               f"peak acc {f['peak_acc']:7.2f} rad/s^2, peak jerk {f['peak_jerk']:8.1f} rad/s^3 (limits: "
               f"{arm.a_max[0]:.2f}, {arm.j_max[0]:.1f})")
 
