@@ -5,10 +5,12 @@ top is a half-space from the safety config, not from the twin's scene. Pairs tha
 geoms on one rigid body, parent/child bodies (MuJoCo's own rule), the MJCF's <contact><exclude> pairs, and pairs
 whose distance no joint motion changes (found by sampling the joint ranges).
 
-Two groups, one C++ call each per pose (it computes every active pair's distance and returns the closest): the
-table pairs (threshold `table_distance`) and the self pairs (threshold `self_distance`). A pair that sits closer
-than its threshold at the home pose by construction (the upper arm's shoulder end above the base) is checked on its
-own against half its home clearance (self pairs only: the table is configuration, not construction).
+A pair that sits closer than its threshold at the home pose by construction (the upper arm's shoulder end above
+the base) keeps half its home clearance as its threshold instead (self pairs only: the table is configuration).
+
+Per tick (`check`) every pair's threshold is coal's security margin, so one collision query over all pairs (with
+early exit) says "breach", and one over the table pairs with the reduced-speed band added says "near"; no distance
+is computed and nothing is read back into Python. Exact distances (`margins`) are for reasons and tests.
 """
 
 from __future__ import annotations
@@ -42,8 +44,8 @@ def _excluded_bodies(mjcf_path) -> set[frozenset[str]]:
 class CollisionChecker:
     """Not thread-safe (owns GeometryData); uses the ArmModel's data after its forward kinematics."""
 
-    def __init__(self, arm_model: ArmModel, config: CollisionConfig, samples: int = 96):
-        self.arm_model, self.config = arm_model, config
+    def __init__(self, arm_model: ArmModel, config: CollisionConfig, band: float = 0.0, samples: int = 96):
+        self.arm_model, self.config, self.band = arm_model, config, band
         model = arm_model.model
         self.geometry = pin.buildGeomFromMJCF(model, str(arm_model.arm.mjcf_path), pin.COLLISION)
         plane = coal.Halfspace(np.array([0.0, 0.0, 1.0]), config.table_z)
@@ -58,6 +60,11 @@ class CollisionChecker:
         self._self = self._group([not t and k not in dict(self._special) for k, t in enumerate(on_table)])
         self._all = pin.GeometryData(self.geometry)
         self._nearest = ((0, 0.0), (0, 0.0))
+        self._hit = self._group([True] * len(self.pairs))
+        self._near = self._group(on_table)
+        for k, pair in enumerate(self.pairs):
+            self._hit.collisionRequests[k].security_margin = pair.threshold
+            self._near.collisionRequests[k].security_margin = pair.threshold + band
 
     def _group(self, active: list[bool]) -> pin.GeometryData:
         data = pin.GeometryData(self.geometry)
@@ -114,6 +121,16 @@ class CollisionChecker:
                 special.append((k, threshold))
             pairs.append(CheckedPair(first, second, threshold))
         return pairs, special
+
+    def check(self) -> int:
+        """At the ArmModel's last FK: 2 if a pair is closer than its threshold, 1 if the table is within the band,
+        else 0."""
+        model, data, geometry = self.arm_model.model, self.arm_model.data, self.geometry
+        pin.updateGeometryPlacements(model, data, geometry, self._hit)
+        if pin.computeCollisions(geometry, self._hit, True):
+            return 2
+        pin.updateGeometryPlacements(model, data, geometry, self._near)
+        return 1 if pin.computeCollisions(geometry, self._near, True) else 0
 
     def margins(self) -> tuple[float, float]:
         """(table margin, self margin): smallest distance - threshold per group at the ArmModel's last FK (m)."""

@@ -1,8 +1,9 @@
 """The Cartesian part of the envelope for one pose: TCP, wrist and elbow inside the workspace box, no collision.
 
-One forward-kinematics pass (Pinocchio on the shared MJCF) serves every check. `margin` is the distance (m) by
-which the pose clears the envelope, negative for a breach; `boundary` is the part of it that concerns the cell's
-boundary (workspace box and table), which decides reduced speed. Self-collision pairs only ever stop the arm: a
+One forward-kinematics pass (Pinocchio on the shared MJCF) serves every check. `check` is the per-tick test
+(breach, near the cell's boundary, or clear); `margin` is the exact distance (m) by which the pose clears the
+envelope, negative for a breach, with `boundary` the part of it that concerns the cell's boundary (workspace box
+and table), which decides reduced speed. Self-collision pairs only ever stop the arm: a
 compact arm sits a few centimetres from itself in ordinary poses, so nearness alone says nothing there.
 """
 
@@ -16,6 +17,7 @@ from safety.config import SafetyConfig
 from stack.description import ArmSpec
 from stack.kinematics.model import ArmModel
 
+CLEAR, NEAR, BREACH = 0, 1, 2  # what `Envelope.check` found
 POINTS = ("tcp", "wrist", "elbow")  # tcp: the tcp frame; wrist: joint 5's axis origin; elbow: joint 3's
 
 
@@ -25,7 +27,7 @@ class Envelope:
     def __init__(self, arm: ArmSpec, config: SafetyConfig):
         self.arm, self.config = arm, config
         self.model = ArmModel(arm)
-        self.collision = CollisionChecker(self.model, config.collision)
+        self.collision = CollisionChecker(self.model, config.collision, config.reduced_speed_band)
         box = config.workspace
         self.low = np.array([box.x[0], box.y[0], box.z[0]])
         self.high = np.array([box.x[1], box.y[1], box.z[1]])
@@ -41,7 +43,26 @@ class Envelope:
         """(3, 3) positions of TCP, wrist and elbow at the last checked pose (a shared buffer)."""
         return self._points
 
+    def check(self, q: np.ndarray, gripper: float) -> int:
+        """The per-tick test: BREACH, NEAR (the workspace boundary or the table within the band) or CLEAR."""
+        workspace = self._workspace(q, gripper)
+        if workspace < 0:
+            return BREACH
+        found = self.collision.check()
+        if found == BREACH:
+            return BREACH
+        return NEAR if found == NEAR or workspace < self.config.reduced_speed_band else CLEAR
+
     def margin(self, q: np.ndarray, gripper: float) -> float:
+        """Exact clearance (m) of the pose; slower than `check` (every pair's distance)."""
+        workspace = self._workspace(q, gripper)
+        table, own = self.collision.margins()
+        self._parts = (workspace, table, own)
+        self.boundary = min(workspace, table)
+        return min(self.boundary, own)
+
+    def _workspace(self, q: np.ndarray, gripper: float) -> float:
+        """FK of the pose (kept for the collision checks) and its clearance from the workspace box."""
         model, data = self.model.model, self.model.data
         pin.forwardKinematics(model, data, self.model.configuration(q, gripper))
         self._points[0] = pin.updateFramePlacement(model, data, self._tcp).translation
@@ -50,11 +71,7 @@ class Envelope:
         np.subtract(self._points, self.low, out=self._gaps)
         workspace = float(self._gaps.min())
         np.subtract(self.high, self._points, out=self._gaps)
-        workspace = min(workspace, float(self._gaps.min()))
-        table, own = self.collision.margins()
-        self._parts = (workspace, table, own)
-        self.boundary = min(workspace, table)
-        return min(self.boundary, own)
+        return min(workspace, float(self._gaps.min()))
 
     def reason(self) -> str:
         """Words for what the last checked pose came closest to."""

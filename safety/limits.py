@@ -54,12 +54,12 @@ class MotionLimiter:
         """
         flags = 0
         v, bound, tmp, dt = self._v, self._bound, self._tmp, self.dt
-        if np.any(q_des < self.q_low) or np.any(q_des > self.q_high):
+        if (q_des < self.q_low).any() or (q_des > self.q_high).any():
             flags |= POSITION
         np.subtract(q_des, q_prev, out=v)
         v /= dt
         np.multiply(self.v_max, speed_scale, out=bound)
-        if np.any(np.abs(v) > bound):
+        if (np.abs(v) > bound).any():
             flags |= VELOCITY
             np.clip(v, -bound, bound, out=v)
         # Close the lag behind the proposal (x_prev - q_prev) no faster than a stop at the proposal allows,
@@ -83,7 +83,7 @@ class MotionLimiter:
         bound += v_prev
         np.multiply(self._accel_down, -dt, out=tmp)
         tmp += v_prev
-        if np.any(v < tmp - 1e-12) or np.any(v > bound + 1e-12):
+        if (v < tmp - 1e-12).any() or (v > bound + 1e-12).any():
             flags |= ACCELERATION
             np.clip(v, tmp, bound, out=v)
         np.subtract(self.q_high, q_prev, out=tmp)

@@ -24,10 +24,10 @@ class StopPlan:
         self._input.target_velocity = [0.0] * dof
         self._input.target_acceleration = [0.0] * dof
         # Ruckig checks the velocity limit even when only braking: give it room above the arm's limit.
-        self._input.max_velocity = list(2.0 * np.asarray(v_max, dtype=float))
-        self._a_max = np.asarray(a_max, dtype=float)
-        self._input.max_acceleration = list(self._a_max)
-        self._input.max_jerk = list(np.asarray(j_max, dtype=float))
+        self._input.max_velocity = (2.0 * np.asarray(v_max, dtype=float)).tolist()
+        self._a_max = np.asarray(a_max, dtype=float).tolist()
+        self._input.max_acceleration = self._a_max
+        self._input.max_jerk = np.asarray(j_max, dtype=float).tolist()
         self._trajectory = Trajectory(dof)
         self.duration = 0.0
         self.start = np.zeros(dof)
@@ -38,15 +38,16 @@ class StopPlan:
 
     def plan(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
         self.start[:] = q
-        self._moving = bool(np.any(v != 0.0) or np.any(a != 0.0))
+        self._moving = bool(v.any() or a.any())
         if not self._moving:
             self.duration = 0.0
             self.end[:] = self.low[:] = self.high[:] = q
             return
-        self._input.current_position = list(q)
-        self._input.current_velocity = list(v)
+        # (Python lists: Ruckig's bindings convert them several times faster than numpy arrays.)
+        self._input.current_position = q.tolist()
+        self._input.current_velocity = v.tolist()
         # Finite differences of a limited motion overshoot the limit by rounding; Ruckig rejects that.
-        self._input.current_acceleration = list(np.clip(a, -self._a_max, self._a_max))
+        self._input.current_acceleration = [min(max(x, -m), m) for x, m in zip(a.tolist(), self._a_max)]
         result = self._calculate(Synchronization.Time)
         if result not in (Result.Working, Result.Finished):
             result = self._calculate(Synchronization.No)  # each joint stops on its own: still within the limits

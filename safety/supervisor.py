@@ -20,7 +20,7 @@ import numpy as np
 from drivers.base import Driver, RobotMode, RobotState
 from safety.approval import ApprovedTarget, seal_target
 from safety.config import SafetyConfig
-from safety.envelope import Envelope
+from safety.envelope import BREACH, NEAR, Envelope
 from safety.events import SafetyEvent, SafetyState
 from safety.limits import BRAKING, GRIPPER, MotionLimiter, describe_flags
 from safety.stopping import StopPlan
@@ -44,6 +44,7 @@ class SafetySupervisor:
         dt = servo_period
         self.q_low = arm.q_min + config.joints.position_margin
         self.q_high = arm.q_max - config.joints.position_margin
+        self._low_tol, self._high_tol = self.q_low - _LIMIT_TOLERANCE, self.q_high + _LIMIT_TOLERANCE
         self.v_max = arm.v_max * config.speed_scale  # the hard velocity cap; reduced speed and ramps scale it
         self.a_max = arm.a_max * config.joints.acceleration_scale
         stop_a, stop_j = arm.a_max * config.stop.deceleration_scale, arm.j_max * config.stop.deceleration_scale
@@ -73,7 +74,7 @@ class SafetySupervisor:
         self._ramp_start = 0
         self._clamps = 0  # the kinds of limiting seen in the current run of limited ticks
         self._last_state: RobotState | None = None
-        self._boundary = math.inf
+        self._near = False  # a checked pose of this tick was near the cell boundary
 
     # --- the per-tick path -------------------------------------------------------------------------------------
     def start(self, state: RobotState, tick: int = 0) -> None:
@@ -170,7 +171,7 @@ class SafetySupervisor:
 
     def restore_speed(self, tick: int, reason: str = "request withdrawn") -> None:
         self._requested_reduced = None
-        if self.state is SafetyState.REDUCED_SPEED and self._boundary >= self.config.reduced_speed_band:
+        if self.state is SafetyState.REDUCED_SPEED and not self._near:
             self._to(SafetyState.NORMAL, tick, "normal_speed", reason)
 
     def reset(self, tick: int, acknowledged_by: str) -> None:
@@ -271,8 +272,8 @@ class SafetySupervisor:
 
     def _stop_crosses_limits(self) -> str:
         probe = self._probe
-        crossing = (probe.low < self.q_low - _LIMIT_TOLERANCE) | (probe.high > self.q_high + _LIMIT_TOLERANCE)
-        if not np.any(crossing):
+        crossing = (probe.low < self._low_tol) | (probe.high > self._high_tol)
+        if not crossing.any():
             return ""
         return "joint " + ", ".join(str(i + 1) for i in np.flatnonzero(crossing))
 
@@ -280,7 +281,7 @@ class SafetySupervisor:
         """Check the candidate, its stopping path (planned in the probe) and the planned lookahead; words for the
         first breach, or ''."""
         probe = self._probe
-        self._boundary = math.inf
+        self._near = False  # a checked pose of this tick was near the cell boundary
         n = self.config.collision.stop_path_checks if probe.duration > 0 else 0
         for k in range(n + 1):
             probe.position(probe.duration * k / n if n else 0.0, self._pose)
@@ -312,17 +313,18 @@ class SafetySupervisor:
         return rows
 
     def _check_pose(self, q: np.ndarray, gripper: float, where: str) -> str:
-        margin = self.envelope.margin(q, gripper)
-        if margin < 0:
+        found = self.envelope.check(q, gripper)
+        if found == BREACH:
+            self.envelope.margin(q, gripper)  # the exact distances, for the words
             return f"{where} leaves the safety envelope: {self.envelope.reason()}"
-        if self.envelope.boundary < self._boundary:
-            self._boundary = self.envelope.boundary
+        if found == NEAR and not self._near:
+            self._near = True
             self._nearest_pose[:] = q
             self._nearest_gripper = gripper
         return ""
 
     def _update_speed_state(self, tick: int) -> None:
-        near = self._boundary < self.config.reduced_speed_band
+        near = self._near
         self._clear_ticks = 0 if near else self._clear_ticks + 1
         if self.state is SafetyState.NORMAL and near:
             self.envelope.margin(self._nearest_pose, self._nearest_gripper)

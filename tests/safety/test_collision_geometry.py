@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from safety.config import CollisionConfig, SafetyConfig, WorkspaceConfig
-from safety.envelope import Envelope
+from safety.envelope import BREACH, CLEAR, NEAR, Envelope
 from sim.scene import load_scene
 from stack.description import arm_spec
 
@@ -80,3 +80,15 @@ def test_leaving_the_workspace_box_is_a_breach_naming_the_point_and_bound():
     assert envelope.margin(q, 1.0) < 0
     assert envelope.reason().startswith("wrist at y = ") and "y high bound 0.300 m" in envelope.reason()
     assert envelope.margin(arm.home, 1.0) > 0
+
+
+@given(q=st.lists(st.floats(-3.1, 3.1), min_size=6, max_size=6), gripper=st.floats(0, 1))
+def test_the_fast_per_tick_check_agrees_with_the_exact_distances(envelope, q, gripper):
+    q = np.array(q)
+    found = envelope.check(q, gripper)
+    margin = envelope.margin(q, gripper)
+    band = envelope.config.reduced_speed_band
+    if abs(margin) < 1e-6 or abs(envelope.boundary - band) < 1e-6:
+        return  # on a threshold: either answer is right
+    expected = BREACH if margin < 0 else NEAR if envelope.boundary < band else CLEAR
+    assert found == expected, (found, margin, envelope.boundary)

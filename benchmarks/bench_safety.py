@@ -1,0 +1,197 @@
+"""Safety supervisor benchmark: per-tick cost with the look-ahead checks, and stopping distance per stop cause.
+
+    .venv/bin/python benchmarks/bench_safety.py [--arm nova5] [--ticks 3000] [--quick]
+
+1. Cost: `SafetySupervisor.command` alone (shaping, stopping-path and lookahead collision/workspace checks, seal,
+   send to the twin), timed per tick on a moving arm, as p50/p99/max and as a share of the 8 ms (125 Hz) tick.
+2. Stopping: the twin moving at full joint speed, then each cause of a stop; distance and time from the tick the
+   supervisor acted to the twin at rest (joint velocities under 1e-3 rad/s), in joint space (largest joint) and of
+   the TCP (straight-line, MuJoCo site).
+Figures are noisy on a shared machine: the load average is printed with them (docs/safety.md has a quiet run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import time
+
+import mujoco
+import numpy as np
+from tqdm import tqdm
+
+from safety.config import SafetyConfig, WorkspaceConfig
+from safety.supervisor import SafetySupervisor
+from sim.clock import TwinClock
+from sim.faults import Fault, FaultyTwinDriver
+from sim.twin import Twin
+from sim.twin_driver import TwinDriver
+from stack.description import arm_spec
+from stack.errors import DriverFault
+from stack.loop import ControlLoop
+from stack.proposal import Proposal
+
+DT = 0.008
+
+
+class Sweep:
+    """Joints moving at `velocity` from the start pose; `lookahead` rows of the same motion ahead; `hook(tick)` may
+    return a replacement proposal (a fault) or raise."""
+
+    def __init__(self, velocity, ticks, lookahead=0, hook=None):
+        self.velocity, self.ticks, self.lookahead, self.hook = np.asarray(velocity, dtype=float), ticks, lookahead, hook
+        self.q0 = None
+
+    def at(self, t):
+        return np.append(self.q0 + self.velocity * t, 1.0)
+
+    def next_target(self, state, tick, t):
+        if self.q0 is None:
+            self.q0 = np.asarray(state.q, dtype=float)
+        if tick >= self.ticks:
+            return None
+        if self.hook is not None:
+            replaced = self.hook(tick, self)
+            if replaced is not None:
+                return replaced
+        ahead = np.array([self.at(t + DT * (k + 1)) for k in range(self.lookahead)]) if self.lookahead else None
+        return Proposal(self.at(t), lookahead=ahead)
+
+
+def _rig(arm, config=SafetyConfig(), faults=()):
+    twin = Twin(arm)
+    driver = FaultyTwinDriver(TwinDriver(twin), faults)
+    driver.connect()
+    driver.enable()
+    supervisor = SafetySupervisor(arm, driver, DT, config)
+    supervisor.start(driver.read_state())
+    return twin, driver, supervisor
+
+
+class TimedSupervisor:
+    """Times each `command` call (the supervisor's whole per-tick work, the twin's `send` included)."""
+
+    def __init__(self, supervisor):
+        self.inner, self.times = supervisor, []
+
+    def command(self, proposal, state, tick):
+        start = time.perf_counter()
+        approved = self.inner.command(proposal, state, tick)
+        self.times.append(time.perf_counter() - start)
+        return approved
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+def bench_cost(arm, ticks: int) -> None:
+    print(f"\n1. Per-tick supervisor cost ({arm.name}, {ticks} ticks each; tick = {DT * 1e3:.0f} ms)")
+    # A slow sway of every joint (a policy-like motion), so the whole episode stays inside the envelope.
+    cases = [("no lookahead (stopping path only)", 0, SafetyConfig()),
+             ("lookahead 25 rows, 4 checked per tick", 25, SafetyConfig()),
+             ("lookahead 50 rows, 8 checked per tick", 50,
+              SafetyConfig(collision=dataclasses.replace(SafetyConfig().collision, lookahead_checks=8))),
+             ("lookahead 25 rows, every row checked", 25,
+              SafetyConfig(collision=dataclasses.replace(SafetyConfig().collision, lookahead_checks=25)))]
+    print(f"   {'case':42s} {'p50 us':>8s} {'p99 us':>8s} {'max us':>8s} {'p50 %':>7s} {'p99 %':>7s}")
+    for name, lookahead, config in cases:
+        twin, driver, supervisor = _rig(arm, config)
+        timed = TimedSupervisor(supervisor)
+
+        class Sway(Sweep):
+            def at(self, t):
+                wave = 0.35 * np.sin(2 * np.pi * 0.3 * t) * np.array([1.0, -0.4, 0.5, 1.0, 0.6, 1.0])
+                return np.append(self.q0 + wave, 0.5 + 0.5 * np.cos(t))
+
+        loop = ControlLoop(driver, timed, Sway(np.zeros(6), ticks, lookahead), TwinClock(twin))
+        with tqdm(total=1, desc=name, leave=False):
+            loop.run(max_ticks=ticks)
+        assert supervisor.state.moving_allowed, supervisor.events
+        t = np.array(timed.times[10:]) * 1e6
+        p50, p99 = np.percentile(t, 50), np.percentile(t, 99)
+        print(f"   {name:42s} {p50:8.1f} {p99:8.1f} {t.max():8.1f} {p50 / (DT * 1e6):7.2%} {p99 / (DT * 1e6):7.2%}")
+
+
+def _tcp(twin, site):
+    return twin.data.site_xpos[site].copy()
+
+
+def bench_stopping(arm) -> None:
+    print(f"\n2. Stopping from full speed ({arm.name}: joint 1 at {arm.v_max[0]:.2f} rad/s unless noted; from the "
+          "tick the supervisor acted to the twin at rest)")
+    full = np.array([arm.v_max[0], 0, 0, 0, 0, 0])
+    trigger = 100  # ticks: 0.8 s, well past the ramp-in and the acceleration to full speed
+    nan = lambda tick, sweep: Proposal(np.full(7, np.nan)) if tick == trigger else None  # noqa: E731
+
+    def crash(tick, sweep):
+        if tick == trigger:
+            raise RuntimeError("policy crashed")
+
+    def stale(tick, sweep):
+        return Proposal(sweep.at(tick * DT), stale=True) if tick >= trigger else None
+
+    causes = [
+        ("NaN action (protective stop)", {}, (), nan, full),
+        ("policy crash mid-chunk (wind-down)", {}, (), crash, full),
+        ("stale policy (soft stop, then latched)", {}, (), stale, full),
+        ("feedback stall (watchdog 0.1 s)", {}, (Fault("stall", trigger * DT),), None, full),
+        ("driver disconnect (controller's own stop)", {}, (Fault("disconnect", trigger * DT),), None, full),
+        ("controller e-stop", {}, (Fault("estop", trigger * DT),), None, full),
+        ("workspace breach, TCP y <= 0.30 m (reduced-speed band first)",
+         {"workspace": WorkspaceConfig(y=(-0.80, 0.30))}, (), None, full),
+        ("table ahead, shoulder pitching down", {}, (), None, np.array([0, -arm.v_max[1], 0, 0, 0, 0])),
+    ]
+    print(f"   {'cause':58s} {'acted':>6s} {'after':>6s} {'time s':>7s} {'joint rad':>10s} {'TCP m':>7s}")
+    for name, overrides, faults, hook, velocity in tqdm(causes, desc="stop causes", leave=False):
+        twin, driver, supervisor = _rig(arm, SafetyConfig(**overrides), faults)
+        site = mujoco.mj_name2id(twin.model, mujoco.mjtObj.mjOBJ_SITE, arm.tcp_frame)
+        marks = {}
+
+        def mark(tick):
+            marks.update(tick=tick, q=twin.joint_positions(), tcp=_tcp(twin, site), t=twin.time)
+
+        def at_rest():
+            if "rest" not in marks and np.abs(twin.joint_velocities()).max() < 1e-3:
+                marks.update(rest=twin.time, q_rest=twin.joint_positions(), tcp_rest=_tcp(twin, site))
+
+        class Watch:
+            def on_tick(self, record):
+                if "tick" not in marks and (not supervisor.state.moving_allowed or supervisor._stopping):
+                    mark(record.tick)
+                if "tick" in marks:
+                    at_rest()
+
+        loop = ControlLoop(driver, supervisor, Sweep(velocity, 400, hook=hook), TwinClock(twin), 1 / DT, (Watch(),))
+        try:
+            loop.run(max_ticks=400)
+        except (RuntimeError, DriverFault):
+            pass
+        if "tick" not in marks:  # acted in the exception handling of the last tick (crash, disconnect)
+            mark(len(driver.received))
+        while "rest" not in marks and twin.time < marks["t"] + 3.0:
+            twin.step_to(twin.time + DT)
+            at_rest()
+        joint = float(np.abs(marks["q_rest"] - marks["q"]).max())
+        tcp = float(np.linalg.norm(marks["tcp_rest"] - marks["tcp"]))
+        print(f"   {name:58s} {marks['tick']:6d} {marks['tick'] - trigger:6d} {marks['rest'] - marks['t']:7.3f} "
+              f"{joint:10.3f} {tcp:7.3f}")
+    print(f"   (acted: the tick the supervisor stopped the motion; after: ticks since the fault at tick {trigger}, for "
+          "the faults injected at a known tick)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arm", default="nova5", choices=["nova5", "nova2"])
+    parser.add_argument("--ticks", type=int, default=3000, help="ticks per cost case (default 3000)")
+    parser.add_argument("--quick", action="store_true", help="a toy-size run (for the tests)")
+    args = parser.parse_args()
+    arm = arm_spec(args.arm)
+    load = os.getloadavg()
+    print(f"bench_safety: {arm.name}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs")
+    bench_cost(arm, 200 if args.quick else args.ticks)
+    bench_stopping(arm)
+
+
+if __name__ == "__main__":
+    main()
