@@ -114,8 +114,8 @@ def test_stack_run_on_the_emulator_follows_the_direct_twin(tmp_path):
     finally:
         emulator.terminate()
         emulator.communicate(timeout=10)
-    assert nova.returncode == 0, nova.stderr
-    assert "robot nova (nova5): finished" in nova.stdout and "safety: normal" in nova.stdout
+    assert nova.returncode == 0, nova.stdout + nova.stderr
+    assert "robot nova (nova5): finished" in nova.stdout and "safety: normal" in nova.stdout, nova.stdout
     sim = subprocess.run([python, "-m", "stack.run", "--robot", "sim", "--no-cameras", "--config", str(settings),
                           "--log-dir", str(tmp_path / "sim")], capture_output=True, text=True, timeout=120)
     assert sim.returncode == 0, sim.stderr
@@ -124,6 +124,8 @@ def test_stack_run_on_the_emulator_follows_the_direct_twin(tmp_path):
     # The same plan; it starts from where each arm really is (the emulator's has settled under gravity for a while).
     np.testing.assert_allclose(trial.approved[:, :6], reference.approved[:, :6], atol=1e-3)
     q_ref, q_trial = reference.q[:, :6], trial.q[:, :6]
-    assert _tube_error(q_ref, q_trial, TUBE_TICKS).max() < TUBE_RAD
-    assert np.median(np.abs(q_trial - q_ref).max(axis=1)) < MEDIAN_RAD
+    tube = _tube_error(q_ref, q_trial, TUBE_TICKS)
+    assert tube.max() < TUBE_RAD, f"{np.degrees(tube.max()):.3f} deg off the path at tick {tube.argmax()}"
+    median = np.median(np.abs(q_trial - q_ref).max(axis=1))
+    assert median < MEDIAN_RAD, f"median tick error {np.degrees(median):.4f} deg"
     assert np.abs(q_ref - q_ref[0]).max() > 0.3  # the episode moves: a frozen arm could not match
