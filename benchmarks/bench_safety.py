@@ -117,7 +117,7 @@ def _tcp(twin, site):
     return twin.data.site_xpos[site].copy()
 
 
-def bench_stopping(arm) -> None:
+def bench_stopping(arm, ticks: int = 400) -> None:
     print(f"\n2. Stopping from full speed ({arm.name}: joint 1 at {arm.v_max[0]:.2f} rad/s unless noted; from the "
           "tick the supervisor acted to the twin at rest)")
     full = np.array([arm.v_max[0], 0, 0, 0, 0, 0])
@@ -162,9 +162,9 @@ def bench_stopping(arm) -> None:
                 if "tick" in marks:
                     at_rest()
 
-        loop = ControlLoop(driver, supervisor, Sweep(velocity, 400, hook=hook), TwinClock(twin), 1 / DT, (Watch(),))
+        loop = ControlLoop(driver, supervisor, Sweep(velocity, ticks, hook=hook), TwinClock(twin), 1 / DT, (Watch(),))
         try:
-            loop.run(max_ticks=400)
+            loop.run(max_ticks=ticks)
         except (RuntimeError, DriverFault):
             pass
         if "tick" not in marks:  # acted in the exception handling of the last tick (crash, disconnect)
@@ -189,8 +189,8 @@ def main() -> None:
     arm = arm_spec(args.arm)
     load = os.getloadavg()
     print(f"bench_safety: {arm.name}; load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} on {os.cpu_count()} CPUs")
-    bench_cost(arm, 200 if args.quick else args.ticks)
-    bench_stopping(arm)
+    bench_cost(arm, 100 if args.quick else args.ticks)
+    bench_stopping(arm, 250 if args.quick else 400)
 
 
 if __name__ == "__main__":
