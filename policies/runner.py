@@ -92,7 +92,7 @@ class PolicyRunner:
                 f"observation instruction {obs.instruction!r} differs from the episode's {self._instruction!r}: "
                 "call reset(new_instruction) to start a new episode"
             )
-        batch = self.transforms.observations([obs], dtype=self._param.dtype)
+        batch = self.transforms.observations([obs], dtype=self._param.dtype, device=self._param.device)
         prefix = self.base.encode_prefix(batch)
         noise = torch.randn(
             (1, self.horizon, ACTION_DIM), generator=self._generator, dtype=self._param.dtype, device=self._param.device

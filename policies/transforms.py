@@ -121,7 +121,9 @@ class Transforms:
             x = F.interpolate(x, size=(size, size), mode="bilinear", align_corners=False, antialias=True)
         return x
 
-    def observations(self, obs: Sequence[Observation], dtype: torch.dtype = torch.float32) -> ObsBatch:
+    def observations(
+        self, obs: Sequence[Observation], dtype: torch.dtype = torch.float32, device: torch.device | str = "cpu"
+    ) -> ObsBatch:
         """Validated Observations -> ObsBatch (the runner's path; training uses `batch` on stored arrays)."""
         cfg = self.cfg
         for o in obs:
@@ -138,7 +140,8 @@ class Transforms:
                 )
         images = {cam: np.stack([o.images[cam] for o in obs]) for cam in CAMERAS} if cfg.obs_mode == "images" else None
         objects = np.stack([o.objects for o in obs]) if cfg.obs_mode == "lowdim" and cfg.object_dim > 0 else None
-        return self.batch(np.stack([o.state for o in obs]), [o.instruction for o in obs], images, objects, dtype)
+        states, instructions = np.stack([o.state for o in obs]), [o.instruction for o in obs]
+        return self.batch(states, instructions, images, objects, dtype, device)
 
     def actions_in(self, actions: np.ndarray | torch.Tensor, dtype: torch.dtype = torch.float32) -> torch.Tensor:
         """SI actions (..., 7) -> normalised, the units the model and the memory work in."""
