@@ -145,3 +145,18 @@ def test_plugin_training_with_no_plugin_steps_is_refused():
     with pytest.raises(PolicyConfigError, match="handover is 0"):
         train_plugin(episodes, FlowVLA(cfg), compute_normalization(episodes, cfg), plugin_preset("toy", handover=0.0),
                      TrainConfig(steps=1, progress=False))
+
+
+def test_image_mode_trains_and_runs_end_to_end():
+    episodes = aliased_dataset(2, images=True, image_size=16)
+    cfg = base_preset("toy", obs_mode="images")
+    train = TrainConfig(steps=3, batch_size=4, warmup=1, progress=False)
+    base, norm, losses = train_base(episodes, cfg, train)
+    plugin, _ = train_plugin(episodes, base, norm, plugin_preset("toy"), train)
+    assert all(np.isfinite(losses))
+    e = episodes[0]
+    runner = PolicyRunner(base, norm, plugin)
+    runner.reset(e.instruction)
+    frames = {cam: e.images[cam][0] for cam in ("head", "wrist")}
+    chunk = runner.act(Observation(images=frames, state=e.state[0], instruction=e.instruction))
+    assert chunk.shape == (cfg.horizon, 7) and np.all(np.isfinite(chunk))
