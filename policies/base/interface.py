@@ -31,10 +31,6 @@ class PrefixKV:
 
     layers: tuple[KV, ...]
 
-    def select(self, index: torch.Tensor) -> PrefixKV:
-        """The rows `index` of the batch (to pair a cached prefix with several noise draws or queries)."""
-        return PrefixKV(tuple(KV(kv.k[index], kv.v[index], kv.mask[index]) for kv in self.layers))
-
 
 @dataclass(frozen=True)
 class ObsBatch:
