@@ -70,14 +70,16 @@ def _rig(arm, config=SafetyConfig(), faults=()):
 
 
 class TimedSupervisor:
-    """Times each `command` call (the supervisor's whole per-tick work, the twin's `send` included)."""
+    """Times each `command` call (the supervisor's whole per-tick work, the twin's `send` included): wall time,
+    and this thread's CPU time, which other processes on a busy machine cannot inflate."""
 
     def __init__(self, supervisor):
-        self.inner, self.times = supervisor, []
+        self.inner, self.times, self.cpu = supervisor, [], []
 
     def command(self, proposal, state, tick):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.thread_time()
         approved = self.inner.command(proposal, state, tick)
+        self.cpu.append(time.thread_time() - cpu)
         self.times.append(time.perf_counter() - start)
         return approved
 
@@ -94,7 +96,8 @@ def bench_cost(arm, ticks: int) -> None:
               SafetyConfig(collision=dataclasses.replace(SafetyConfig().collision, lookahead_checks=8))),
              ("lookahead 25 rows, every row checked", 25,
               SafetyConfig(collision=dataclasses.replace(SafetyConfig().collision, lookahead_checks=25)))]
-    print(f"   {'case':42s} {'p50 us':>8s} {'p99 us':>8s} {'max us':>8s} {'p50 %':>7s} {'p99 %':>7s}")
+    print(f"   {'case':42s} {'p50 us':>8s} {'p99 us':>8s} {'max us':>8s} {'p50 %':>7s} {'p99 %':>7s} "
+          f"{'CPU p50':>8s} {'CPU p99':>8s} {'CPU p99 %':>9s}")
     for name, lookahead, config in cases:
         twin, driver, supervisor = _rig(arm, config)
         timed = TimedSupervisor(supervisor)
@@ -108,9 +111,13 @@ def bench_cost(arm, ticks: int) -> None:
         with tqdm(total=1, desc=name, leave=False):
             loop.run(max_ticks=ticks)
         assert supervisor.state.moving_allowed, supervisor.events
-        t = np.array(timed.times[10:]) * 1e6
+        t, cpu = np.array(timed.times[10:]) * 1e6, np.array(timed.cpu[10:]) * 1e6
         p50, p99 = np.percentile(t, 50), np.percentile(t, 99)
-        print(f"   {name:42s} {p50:8.1f} {p99:8.1f} {t.max():8.1f} {p50 / (DT * 1e6):7.2%} {p99 / (DT * 1e6):7.2%}")
+        c50, c99 = np.percentile(cpu, 50), np.percentile(cpu, 99)
+        tick_us = DT * 1e6
+        print(f"   {name:42s} {p50:8.1f} {p99:8.1f} {t.max():8.1f} {p50 / tick_us:7.2%} {p99 / tick_us:7.2%} "
+              f"{c50:8.1f} {c99:8.1f} {c99 / tick_us:9.2%}")
+    print("   (wall: what a tick cost here, preemption by other processes included; CPU: this thread's own work)")
 
 
 def _tcp(twin, site):
