@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
 
 from drivers.base import RobotMode, RobotState
 from drivers.dobot import feedback

@@ -266,3 +266,24 @@ def test_no_controller_at_the_address_says_what_to_check():
 def test_load_outside_the_arms_range_is_a_config_error(nova_config):
     with pytest.raises(ConfigError, match=r"nova.load_kg: 4.0 kg exceeds the nova2 payload range"):
         NovaDriver(arm_spec("nova2"), nova_config(load_kg=4.0))
+
+
+def test_the_feedback_clock_ticks_on_fresh_packets_and_never_waits_forever(make_driver, controller):
+    with make_driver() as driver:
+        clock = FeedbackClock(driver.feedback, PERIOD)
+        start = clock.now_ns()
+        seqs, gave_up = [], []
+        for k in range(1, 6):
+            before = clock.waits_timed_out
+            clock.sleep_until(start + k * round(PERIOD * 1e9))
+            seqs.append(driver.read_state().seq)
+            gave_up.append(clock.waits_timed_out > before)
+        # each tick on a packet of its own (unless the packet was so late that the tick went ahead without it)
+        assert all(b > a or late for a, b, late in zip(seqs, seqs[1:], gave_up[1:]))
+        assert sum(gave_up) <= 2
+        controller.hooks.stall_feedback(0.3)
+        time.sleep(0.02)
+        t = clock.now_ns()
+        clock.sleep_until(t + round(PERIOD * 1e9))
+        waited = (clock.now_ns() - t) / 1e9
+        assert clock.waits_timed_out >= 1 and waited < 0.1  # gave up half a period after the tick's time
