@@ -12,12 +12,12 @@ from drivers.dobot.modes import NovaMode, SafetyBit, safety_state
 @dataclass
 class ControllerState:
     powered: bool = True
-    powering_until: float | None = None  # PowerOn in progress (mode INIT) until this controller time
+    powering_until: float | None = None  # PowerOn in progress (mode INIT) until this time (time.monotonic() s)
     enabled: bool = False
     enabling_until: float | None = None  # EnableRobot in progress (mode BRAKE_OPEN)
     estop_button: bool = False  # the physical button (test hook); only releasing it clears it
     estop_command: bool = False  # EmergencyStop(1); EmergencyStop(0) releases it
-    estop_since: float | None = None
+    estop_since: float | None = None  # time.monotonic() s of the press (the 500 ms power-off rule)
     error: str = ""  # a latched alarm ("emergency stop", ...) until ClearError
     collision: bool = False
     paused: bool = False
