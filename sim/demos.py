@@ -91,6 +91,9 @@ def record_demo(job: DemoJob) -> DemoResult:
     except StackError as err:  # an expert that cannot plan or run: a failed demonstration, reported
         recorder.close({"success": "False", "error": f"{type(err).__name__}: {err}"})
         return DemoResult(job.index, job.seed, False, 0.0, str(err), 0, 0.0, 0.0, [], [], f"{type(err).__name__}")
+    except BaseException as err:  # a bug: the log is still finished (readable up to the fault), then it propagates
+        recorder.close({"success": "False", "error": f"{type(err).__name__}: {err}"})
+        raise
     for t, event in rollout.events:
         recorder.log_event(round(t * 1e9), "info", f"task event {event}", source="task")
     stamps = [round(step * 1e9 / config.execution.action_rate_hz) for step, _ in rollout.marks]

@@ -11,6 +11,7 @@ small camera frames; with a `logs.recorder.Recorder` it also writes them to the 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -55,8 +56,8 @@ class RolloutConfig:
 class StepCapture:
     """The executor's step sink (forwarding to the tap) and a TickObserver: one sample per action step."""
 
-    def __init__(self, tap: ExecutedActionTap, episode: TaskEpisode, stopped, rig: CameraRig | None = None,
-                 recorder=None):
+    def __init__(self, tap: ExecutedActionTap, episode: TaskEpisode, stopped: Callable[[], bool],
+                 rig: CameraRig | None = None, recorder=None):
         self.tap, self.episode, self.stopped, self.rig, self.recorder = tap, episode, stopped, rig, recorder
         self.state: list[np.ndarray] = []
         self.executed: list[np.ndarray] = []

@@ -72,7 +72,9 @@ class Context:
         return Reach(pose, seconds, gripper, mark, stretch=self.style.stretch(1.0))
 
     def wait(self, seconds: float, gripper: float | None = None, mark: str = "") -> Hold:
-        return Hold(seconds / self.style.speed, gripper, mark)
+        """Stay put for exactly `seconds` (grip and release times are physics, not pace; pauses come from the
+        style already drawn)."""
+        return Hold(seconds, gripper, mark)
 
 
 # --- bowls -------------------------------------------------------------------------------------------------------
@@ -99,8 +101,7 @@ def lift_and_return(ctx: Context, bowl: str, plate: str, mark: str = "") -> Iter
     px, py, _ = ctx.position(plate)
     dx, dy = ctx.style.grasp + ctx.style.offset()
     yield ctx.go(ToolPose(px + dx, py + dy, grasp.z, grasp.yaw))
-    yield ctx.wait(RELEASE_S, gripper=OPEN_BOWL)
-    yield ctx.wait(ctx.style.pause(0.05))
+    yield ctx.wait(RELEASE_S + ctx.style.pause(), gripper=OPEN_BOWL)
 
 
 def pick(ctx: Context, bowl: str, mark: str = "") -> Iterator[Move]:
@@ -126,7 +127,7 @@ def rise(ctx: Context) -> Iterator[Move]:
 
 def back_to_rest(ctx: Context, mark: str = "rest") -> Iterator[Move]:
     yield ctx.go(ctx.start, gripper=1.0, mark=mark)
-    yield ctx.wait(0.5)
+    yield ctx.wait(0.3)  # the rest event needs 0.2 s there
 
 
 # --- button ------------------------------------------------------------------------------------------------------

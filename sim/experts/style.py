@@ -19,7 +19,7 @@ class StyleRanges:
 
     speed: tuple[float, float] = (0.95, 1.2)
     hover: tuple[float, float] = (0.055, 0.075)  # m above the grasp for approaches
-    lift: tuple[float, float] = (0.05, 0.07)  # m a bowl is lifted in a cycle
+    lift: tuple[float, float] = (0.045, 0.065)  # m a bowl is lifted in a cycle (3 cm counts as a lift)
     carry: tuple[float, float] = (0.13, 0.17)  # m TCP height for carrying across the table
     approach: tuple[float, float] = (-0.012, 0.012)  # m hover offset along the fingers' width (a slanted descent)
     yaw: tuple[float, float] = (-0.05, 0.05)  # rad added to grasp yaws
