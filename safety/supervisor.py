@@ -2,8 +2,8 @@
 
 Per tick, before the driver: the proposal must be 7 finite numbers; the joint target is shaped to the position
 (with margin), velocity and acceleration limits (safety.limits); then the pose it asks for, the stopping path from
-it (safety.stopping) and a subsample of the source's planned lookahead must clear the workspace box, the table and
-self-collision (safety.envelope). The invariant: every approved target has a checked controlled stop, so when
+it (safety.stopping) and a subsample of the source's planned lookahead (safety.ahead) must clear the workspace box,
+the table and self-collision (safety.envelope). The invariant: every approved target has a checked controlled stop, so when
 anything fails the supervisor stops along a path it has already checked, never by a position jump.
 
 States: normal -> reduced speed (near the cell boundary, or asked) -> protective stop (controlled stop, hold) ->
@@ -20,7 +20,8 @@ import numpy as np
 from drivers.base import Driver, RobotMode, RobotState
 from safety.approval import ApprovedTarget, seal_target
 from safety.config import SafetyConfig
-from safety.envelope import BREACH, NEAR, Envelope
+from safety.ahead import MotionAhead
+from safety.envelope import Envelope
 from safety.events import SafetyEvent, SafetyState
 from safety.limits import BRAKING, GRIPPER, MotionLimiter, describe_flags
 from safety.stopping import StopPlan
@@ -50,6 +51,7 @@ class SafetySupervisor:
         stop_a, stop_j = arm.a_max * config.stop.deceleration_scale, arm.j_max * config.stop.deceleration_scale
         self.limiter = MotionLimiter(self.q_low, self.q_high, self.v_max, self.a_max, stop_a, stop_j, dt)
         self.envelope = Envelope(arm, config)
+        self.ahead = MotionAhead(self.envelope, self.q_low, self.q_high, config.collision)
         self._probe = StopPlan(arm.dof, self.v_max, stop_a, stop_j)  # the stop from each candidate, for checking
         self._stop = StopPlan(arm.dof, self.v_max, stop_a, stop_j)  # the stop being executed
         self.feedback = FeedbackWatchdog(math.ceil(config.watchdog.feedback_timeout_s / dt))
@@ -61,8 +63,6 @@ class SafetySupervisor:
         self._q, self._v, self._a = np.zeros(n), np.zeros(n), np.zeros(n)  # the commanded motion
         self._cand, self._cand_v, self._cand_a = np.zeros(n), np.zeros(n), np.zeros(n)
         self._x = np.zeros(n)  # the last proposed joint target
-        self._pose, self._nearest_pose = np.zeros(n), np.zeros(n)
-        self._nearest_gripper = 1.0
         self._stopping = False  # streaming self._stop: a protective stop, or a soft one (stale policy, joint limit)
         self._policy_stale = False
         self._stop_t = 0.0
@@ -74,7 +74,6 @@ class SafetySupervisor:
         self._ramp_start = 0
         self._clamps = 0  # the kinds of limiting seen in the current run of limited ticks
         self._last_state: RobotState | None = None
-        self._near = False  # a checked pose of this tick was near the cell boundary
 
     # --- the per-tick path -------------------------------------------------------------------------------------
     def start(self, state: RobotState, tick: int = 0) -> None:
@@ -171,7 +170,7 @@ class SafetySupervisor:
 
     def restore_speed(self, tick: int, reason: str = "request withdrawn") -> None:
         self._requested_reduced = None
-        if self.state is SafetyState.REDUCED_SPEED and not self._near:
+        if self.state is SafetyState.REDUCED_SPEED and not self.ahead.near:
             self._to(SafetyState.NORMAL, tick, "normal_speed", reason)
 
     def reset(self, tick: int, acknowledged_by: str) -> None:
@@ -263,7 +262,7 @@ class SafetySupervisor:
             if not self._stopping:
                 self._begin_stop()
             return self._stop_step(tick, state)
-        breach = self._check_ahead(gripper, proposal.lookahead, tick)
+        breach = self.ahead.check(self._probe, gripper, proposal.lookahead, tick)
         if breach:
             return self._stop_now(tick, state, breach)
         self._stopping = False  # a soft stop (joint limit) ends when a target fits again
@@ -277,59 +276,12 @@ class SafetySupervisor:
             return ""
         return "joint " + ", ".join(str(i + 1) for i in np.flatnonzero(crossing))
 
-    def _check_ahead(self, gripper: float, lookahead: np.ndarray | None, tick: int) -> str:
-        """Check the candidate, its stopping path (planned in the probe) and the planned lookahead; words for the
-        first breach, or ''."""
-        probe = self._probe
-        self._near = False  # a checked pose of this tick was near the cell boundary
-        n = self.config.collision.stop_path_checks if probe.duration > 0 else 0
-        for k in range(n + 1):
-            probe.position(probe.duration * k / n if n else 0.0, self._pose)
-            where = "target" if k == 0 else f"stopping path at {probe.duration * k / n:.3f} s"
-            breach = self._check_pose(self._pose, gripper, where)
-            if breach:
-                return breach
-        if lookahead is None or len(lookahead) == 0 or self.config.collision.lookahead_checks == 0:
-            return ""
-        ahead = np.asarray(lookahead, dtype=float)
-        for row in self._lookahead_rows(len(ahead), tick):
-            np.clip(ahead[row, : self.arm.dof], self.q_low, self.q_high, out=self._pose)
-            grip = min(max(float(ahead[row, self.arm.dof]), 0.0), 1.0)
-            breach = self._check_pose(self._pose, grip, f"planned motion {row + 1} ticks ahead")
-            if breach:
-                return breach
-        return ""
-
-    def _lookahead_rows(self, n: int, tick: int) -> list[int]:
-        """Evenly spaced rows with a rotating phase, plus the last; an odd stride covers a shifting plan too."""
-        checks = self.config.collision.lookahead_checks
-        if n <= checks:
-            return list(range(n))
-        stride = math.ceil(n / checks)
-        stride += 1 - stride % 2
-        rows = list(range(tick % stride, n, stride))
-        if rows[-1] != n - 1:
-            rows.append(n - 1)
-        return rows
-
-    def _check_pose(self, q: np.ndarray, gripper: float, where: str) -> str:
-        found = self.envelope.check(q, gripper)
-        if found == BREACH:
-            self.envelope.margin(q, gripper)  # the exact distances, for the words
-            return f"{where} leaves the safety envelope: {self.envelope.reason()}"
-        if found == NEAR and not self._near:
-            self._near = True
-            self._nearest_pose[:] = q
-            self._nearest_gripper = gripper
-        return ""
-
     def _update_speed_state(self, tick: int) -> None:
-        near = self._near
+        near = self.ahead.near
         self._clear_ticks = 0 if near else self._clear_ticks + 1
         if self.state is SafetyState.NORMAL and near:
-            self.envelope.margin(self._nearest_pose, self._nearest_gripper)
             self._to(SafetyState.REDUCED_SPEED, tick, "reduced_speed",
-                     f"near the cell boundary: {self.envelope.boundary_reason()}")
+                     f"near the cell boundary: {self.ahead.nearest_words()}")
         elif (self.state is SafetyState.REDUCED_SPEED and self._clear_ticks >= self._recover_ticks
               and not self._requested_reduced):
             self._to(SafetyState.NORMAL, tick, "normal_speed", "clear of the cell boundary again")

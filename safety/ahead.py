@@ -1,0 +1,78 @@
+"""The motion a target commits the arm to, checked against the envelope: the target itself, poses along its
+stopping path, and a subsample of the source's planned lookahead.
+
+Lookahead subsampling: with n rows and K checks per tick, every row when n <= K; else every s-th row (s = ceil(n/K)
+made odd) from `tick mod s`, plus the last row. A plan that shifts one row per tick then has each planned pose
+checked once every s ticks (row r at tick k is time k + r + 1, and r = k mod s makes that 2k mod s, which covers
+every residue when s is odd); a plan that stands still is covered in s ticks too.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from safety.config import CollisionConfig
+from safety.envelope import BREACH, NEAR, Envelope
+from safety.stopping import StopPlan
+
+
+class MotionAhead:
+    """Per tick: `check` says whether any pose breaches the envelope; `near` whether one came near its boundary."""
+
+    def __init__(self, envelope: Envelope, q_low: np.ndarray, q_high: np.ndarray, config: CollisionConfig):
+        self.envelope, self.q_low, self.q_high, self.config = envelope, q_low, q_high, config
+        self.dof = len(q_low)
+        self._pose = np.zeros(self.dof)
+        self.near = False  # a pose checked this tick was near the cell boundary
+        self.nearest_pose, self.nearest_gripper = np.zeros(self.dof), 1.0  # the first such pose
+
+    def check(self, stop: StopPlan, gripper: float, lookahead: np.ndarray | None, tick: int) -> str:
+        """`stop`: the stopping path planned from the target. Words for the first breach, or ''."""
+        self.near = False
+        n = self.config.stop_path_checks if stop.duration > 0 else 0
+        for k in range(n + 1):
+            t = stop.duration * k / n if n else 0.0
+            stop.position(t, self._pose)
+            breach = self._check_pose(self._pose, gripper, "target" if k == 0 else f"stopping path at {t:.3f} s")
+            if breach:
+                return breach
+        if lookahead is None or len(lookahead) == 0 or self.config.lookahead_checks == 0:
+            return ""
+        ahead = np.asarray(lookahead, dtype=float)
+        for row in self.rows(len(ahead), tick):
+            np.clip(ahead[row, : self.dof], self.q_low, self.q_high, out=self._pose)
+            grip = min(max(float(ahead[row, self.dof]), 0.0), 1.0)
+            breach = self._check_pose(self._pose, grip, f"planned motion {row + 1} ticks ahead")
+            if breach:
+                return breach
+        return ""
+
+    def rows(self, n: int, tick: int) -> list[int]:
+        """The lookahead rows checked at `tick` out of `n` (see the module's docstring)."""
+        checks = self.config.lookahead_checks
+        if n <= checks:
+            return list(range(n))
+        stride = math.ceil(n / checks)
+        stride += 1 - stride % 2
+        rows = list(range(tick % stride, n, stride))
+        if not rows or rows[-1] != n - 1:  # (a phase past the end when the odd stride exceeds n)
+            rows.append(n - 1)
+        return rows
+
+    def nearest_words(self) -> str:
+        """What the first near pose of this tick came closest to (exact distances: call only on a transition)."""
+        self.envelope.margin(self.nearest_pose, self.nearest_gripper)
+        return self.envelope.boundary_reason()
+
+    def _check_pose(self, q: np.ndarray, gripper: float, where: str) -> str:
+        found = self.envelope.check(q, gripper)
+        if found == BREACH:
+            self.envelope.margin(q, gripper)  # the exact distances, for the words
+            return f"{where} leaves the safety envelope: {self.envelope.reason()}"
+        if found == NEAR and not self.near:
+            self.near = True
+            self.nearest_pose[:] = q
+            self.nearest_gripper = gripper
+        return ""
