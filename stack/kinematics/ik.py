@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import mink
+import mujoco
 import numpy as np
 
 from stack.description import ArmSpec
@@ -24,7 +25,7 @@ class IKConfig:
     position_tolerance: float = 1e-4  # m
     orientation_tolerance: float = 1e-3  # rad
     max_iterations: int = 200
-    step_dt: float = 0.05  # s per iteration: the velocity limit caps one step at v_max * step_dt
+    step_dt: float = 0.1  # s per iteration: the velocity limit caps one step at v_max * step_dt (0.24 rad)
     orientation_cost: float = 1.0  # relative to a position cost of 1 (per m vs per rad)
     posture_cost: float = 1e-3  # pulls redundant freedom toward the posture (the start, unless given)
     table_height: float = 0.0  # m, the plane IK keeps the arm above
@@ -37,7 +38,7 @@ class IKConfig:
         require(0 < self.orientation_tolerance <= 0.1, "ik.orientation_tolerance",
                 f"must be in (0, 0.1] rad, got {self.orientation_tolerance}", "use 1e-3")
         require(self.max_iterations >= 1, "ik.max_iterations", f"must be >= 1, got {self.max_iterations}", "use 200")
-        require(0 < self.step_dt <= 1.0, "ik.step_dt", f"must be in (0, 1] s, got {self.step_dt}", "use 0.05")
+        require(0 < self.step_dt <= 1.0, "ik.step_dt", f"must be in (0, 1] s, got {self.step_dt}", "use 0.1")
         require(self.orientation_cost >= 0 and self.posture_cost >= 0, "ik.orientation_cost",
                 "costs must be >= 0", "use orientation_cost 1.0 and posture_cost 1e-3")
         require(0 <= self.collision_margin < self.collision_detection, "ik.collision_margin",
@@ -73,6 +74,8 @@ class InverseKinematics:
             ),
         ]
         self.tasks = [self.frame_task, self.posture_task]
+        self._pairs = [(a, b) for a, b in self.limits[2].geom_id_pairs]  # the pairs mink keeps apart
+        self._fromto = np.zeros(6)
 
     def _set(self, target: np.ndarray, q: np.ndarray, posture: np.ndarray | None) -> None:
         target = np.asarray(target, dtype=float)
@@ -109,17 +112,33 @@ class InverseKinematics:
         cfg = self.config
         q_init = np.clip(np.asarray(q_init, dtype=float), self.arm.q_min, self.arm.q_max)  # only a guess
         self._set(target, q_init, posture)
-        pos_err, rot_err = self._errors()
-        for iteration in range(1, cfg.max_iterations + 1):
-            if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance:
-                return IKResult(self.configuration.q.copy(), iteration - 1, pos_err, rot_err)
-            self._iterate(cfg.step_dt)
-            pos_err, rot_err = self._errors()
-        if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance:
-            return IKResult(self.configuration.q.copy(), cfg.max_iterations, pos_err, rot_err)
         where = np.array2string(np.asarray(target)[:3, 3], precision=4)
+        for iteration in range(cfg.max_iterations + 1):
+            pos_err, rot_err = self._errors()
+            if pos_err <= cfg.position_tolerance and rot_err <= cfg.orientation_tolerance:
+                return self._checked(IKResult(self.configuration.q.copy(), iteration, pos_err, rot_err), where)
+            if iteration < cfg.max_iterations:
+                self._iterate(cfg.step_dt)
         raise KinematicsError(
             f"IK: {self.frame!r} target at {where} m not reached after {cfg.max_iterations} iterations: residual "
             f"{pos_err:.4g} m, {rot_err:.4g} rad (tolerance {cfg.position_tolerance} m, {cfg.orientation_tolerance} "
             "rad); it is out of reach, past a joint limit or blocked by the table or the arm itself"
         )
+
+    def clearance(self) -> tuple[float, str, str]:
+        """Smallest distance (m; negative: penetration) between the guarded geom pairs at the current solution."""
+        model, data = self.model, self.configuration.data
+        worst = (np.inf, "", "")
+        for a, b in self._pairs:
+            distance = mujoco.mj_geomDistance(model, data, a, b, 1.0, self._fromto)
+            if distance < worst[0]:
+                worst = (distance, model.geom(a).name, model.geom(b).name)
+        return worst
+
+    def _checked(self, result: IKResult, where: str) -> IKResult:
+        """mink's collision limit is linearised: a solution can still graze a guarded pair; refuse it then."""
+        distance, a, b = self.clearance()
+        if distance < 0.0:
+            raise KinematicsError(f"IK: {self.frame!r} target at {where} m is reached only with {a} {-distance * 1e3:.1f} "
+                                  f"mm into {b}; it is blocked by the table or the arm itself")
+        return result
