@@ -120,6 +120,11 @@ class ChunkExecutor:
             self.sink.cut()
         self._take_over(chunk, start_time)
 
+    def restart(self) -> None:
+        """Start again from the measured state at the next tick, dropping the chunk and the plan: after safety has
+        stopped the arm and been reset, the executor's own plan no longer matches where the arm is."""
+        self._last_tick, self._chunk, self._pending = None, None, None
+
     def request_now(self) -> None:
         """Ask the feed for a new chunk at the next tick, before the block is done (the current one is preempted)."""
         self._request_early = True

@@ -160,6 +160,17 @@ def test_without_chunks_it_holds_and_when_they_run_out_it_stops_at_the_last_unde
     kit.assert_within_limits(kit.Run(executor.dt, targets), executor)
 
 
+def test_restart_begins_again_from_where_the_arm_really_is(kit):
+    executor = kit.make_executor()
+    run = kit.drive(executor, 60, {0: kit.smooth_chunk(0.0, 20, 25.0)})
+    assert np.abs(run.targets[-1, :6] - kit.ARM.home).max() > 0.01  # it moved away from home
+    executor.restart()
+    elsewhere = kit.rest_state(kit.ARM.home + 0.2, gripper=0.5)
+    first = executor.next_target(elsewhere, 500, 4.0)  # a new run, its own ticks
+    assert first.stale
+    np.testing.assert_array_equal(first.target, np.append(kit.ARM.home + 0.2, 0.5))
+
+
 def test_bad_chunks_and_bad_use_are_named(kit):
     executor = kit.make_executor()
     state = kit.rest_state()
