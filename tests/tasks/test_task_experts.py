@@ -2,8 +2,9 @@
 tasks from seeded resets, what they record is what the executed-action tap feeds back, the task judges reject a
 physical rollout with one repetition too many or too few, and the repeated stages really are aliased.
 
-Full rollouts here: R1, R2, R3 (with cameras), T1, T7 and three wrong R3 scripts. R4, T3, T5 and T6 run the same
-bowl-cycle script with more cycles; `python benchmarks/bench_tasks.py` runs every expert on several seeds.
+Full rollouts here: R1, R2 and R3 (with cameras), T7, three wrong R3 scripts and one wrong T1 script; T1's expert
+records a demonstration in test_task_demos.py. R4, T3, T5 and T6 run the same bowl-cycle script with more cycles;
+`python benchmarks/bench_tasks.py` runs every expert on several seeds (docs/tasks.md has the figures).
 """
 
 import numpy as np
@@ -50,7 +51,7 @@ def test_the_r3_expert_presses_three_times_then_moves_aside(r3):
     assert r3.images["head"].shape == (r3.length, 36, 48, 3) and r3.images["wrist"].shape == (r3.length, 36, 48, 3)
 
 
-@pytest.mark.parametrize("task,seed", [("R1", 1), ("T1", 3), ("T7", 4)])
+@pytest.mark.parametrize("task,seed", [("R1", 1), ("T7", 4)])  # T1: test_task_demos.py records one
 def test_experts_solve_their_tasks_from_seeded_resets(task, seed):
     _assert_solved(run_expert(task, seed))
 
@@ -69,9 +70,7 @@ def test_what_is_recorded_is_what_the_tap_fed_back(r3):
 def test_reruns_with_one_seed_are_identical_with_or_without_cameras(r3):
     again = run_expert("R3", 0)  # no rendering this time: rendering must not touch the physics
     np.testing.assert_array_equal(again.executed, r3.executed)
-    np.testing.assert_array_equal(again.objects, r3.objects)
-    other = run_expert("R3", 1)
-    assert other.length != r3.length or not np.allclose(other.executed, r3.executed)
+    np.testing.assert_array_equal(again.objects, r3.objects)  # (other seeds reset differently: test_task_scenes)
 
 
 @pytest.mark.parametrize("presses,aside,why", [

@@ -35,8 +35,7 @@ def test_any_extra_watched_event_anywhere_fails(name, data):
     extra = data.draw(st.sampled_from(sorted(spec.watched)))
     at = data.draw(st.integers(0, len(sequence)))
     events = sequence[:at] + [extra] + sequence[at:]
-    # Inserting an event can only succeed if it recreates an accepted sequence's prefix and ends complete: never,
-    # since the result is one event longer than every accepted sequence.
+    # One watched event more than an accepted sequence holds can never be a complete, clean match.
     tracker = _feed(_tracker(name), events)
     assert not tracker.done
     assert tracker.score <= 1.0
