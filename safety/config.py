@@ -76,13 +76,15 @@ class CollisionConfig:
 @dataclass(frozen=True)
 class WatchdogConfig:
     feedback_timeout_s: float = 0.1  # no fresh robot state (seq) for this long -> protective stop
-    policy_timeout_s: float = 0.5  # stale proposals for this long -> protective stop (before: decelerate, hold)
+    # Stale proposals for this long -> protective stop. Before that the arm already decelerates and holds; the
+    # latch says the policy is gone, so it is generous enough for a slow policy's late chunk.
+    policy_timeout_s: float = 1.0
 
     def __post_init__(self):
         require(0 < self.feedback_timeout_s <= 1.0, "safety.watchdog.feedback_timeout_s",
                 f"must be in (0, 1] s, got {self.feedback_timeout_s}", "use 0.1 (12 Nova feedback periods)")
         require(0 < self.policy_timeout_s <= 10.0, "safety.watchdog.policy_timeout_s",
-                f"must be in (0, 10] s, got {self.policy_timeout_s}", "use 0.5")
+                f"must be in (0, 10] s, got {self.policy_timeout_s}", "use 1.0")
 
 
 @dataclass(frozen=True)

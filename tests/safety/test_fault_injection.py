@@ -130,11 +130,12 @@ def test_a_stale_policy_decelerates_to_a_hold_then_times_out(make_rig, moves):
             proposal = super().next_target(state, tick, t)
             return Proposal(proposal.target, stale=True) if tick >= 50 else proposal  # stale: the same old target
 
-    rig.loop(RunsDry([FAST, 0, 0, 0, 0, 0], ticks=200)).run(max_ticks=200)
+    rig.loop(RunsDry([FAST, 0, 0, 0, 0, 0], ticks=250)).run(max_ticks=250)
     kinds = _kinds(rig)
     assert kinds.index("policy_stale") < kinds.index("protective_stop")
     stop = rig.supervisor.events[kinds.index("protective_stop")]
-    assert "policy stale" in stop.reason and stop.tick == 50 + math.ceil(0.5 / DT) - 1
+    timeout = rig.supervisor.config.watchdog.policy_timeout_s
+    assert "policy stale" in stop.reason and stop.tick == 50 + math.ceil(timeout / DT) - 1
     # Stale: a jerk-limited stop, not a freeze or a jump. The speed may still rise while the acceleration ramps
     # down (at most a/j = 0.1 s), then only falls, to rest.
     speed = np.abs(np.diff([t.q[0] for t in rig.driver.received])) / DT
