@@ -90,6 +90,7 @@ class ChunkExecutor:
 
     # --- the TargetSource side ---------------------------------------------------------------------------------
     def next_target(self, state: RobotState, tick: int, t: float) -> Proposal | None:
+        """This tick's target with the plan ahead; None once the source is done and the arm has come to rest."""
         if self._last_tick is None:
             self._start(state, tick)
             if self._pending is not None:
@@ -128,10 +129,6 @@ class ChunkExecutor:
     def request_now(self) -> None:
         """Ask the feed for a new chunk at the next tick, before the block is done (the current one is preempted)."""
         self._request_early = True
-
-    @property
-    def chunk_rows(self) -> np.ndarray | None:
-        return None if self._chunk is None else self._chunk.rows
 
     # --- feeding -----------------------------------------------------------------------------------------------
     def _serve_feed(self, state: RobotState, tick: int, t: float) -> None:
