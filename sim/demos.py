@@ -128,8 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="parallel worker processes (default: 2, or fewer CPUs)")
     parser.add_argument("--arm", default="nova5", help="arm model (default nova5)")
     parser.add_argument("--no-cameras", action="store_true", help="record no camera frames (state and objects only)")
-    parser.add_argument("--image-size", default="64x48", metavar="WxH",
-                        help="camera frame size rendered at every action step (default 64x48)")
+    parser.add_argument("--image-size", default="64x64", metavar="WxH",
+                        help="camera frame size rendered at every action step (default 64x64, the policies' image size)")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     return parser
 
@@ -138,7 +138,7 @@ def _image_size(text: str) -> tuple[int, int]:
     try:
         width, height = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise ConfigError("--image-size", f"{text!r} is not WIDTHxHEIGHT", "use e.g. 64x48") from None
+        raise ConfigError("--image-size", f"{text!r} is not WIDTHxHEIGHT", "use e.g. 64x64") from None
     return width, height
 
 

@@ -25,7 +25,8 @@ class ScriptedExpert:
     `script` replaces the task's own (tests use a wrong script to check that the task's judge rejects it)."""
 
     def __init__(self, episode: TaskEpisode, rate_hz: float, horizon: int, seed: int,
-                 ranges: StyleRanges = StyleRanges(), ik: InverseKinematics | None = None, script: Script | None = None):
+                 ranges: StyleRanges = StyleRanges(), ik: InverseKinematics | None = None,
+                 script: Script | None = None):
         name = episode.spec.name
         if script is None and name not in SCRIPTS:
             raise ConfigError("task", f"no scripted expert for task {name!r}", f"experts exist for {sorted(SCRIPTS)}")

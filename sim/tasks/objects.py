@@ -2,7 +2,8 @@
 
 Primitives only. Where a round object needs to sit or be grasped stably, its collision shape is a box (box-box
 contacts give a flat, multi-point support in MuJoCo) and a cylinder or ellipsoid is drawn over it (visual geoms,
-no contacts; the collision shapes sit in geom group 3, which cameras do not draw). Two objects of one kind are visually identical, which is what makes the repetition tasks aliased.
+no contacts; the collision shapes sit in geom group 3, which cameras do not draw). Two objects of one kind are
+visually identical, which is what makes the repetition tasks aliased.
 
 Fixtures (plates, button, scale, basket) are bodies welded to the table that a reset moves by setting their
 `body_pos`; movables (bowls, mango) have a free joint that a reset sets in `qpos`. Heights are above the table top.

@@ -92,7 +92,8 @@ def test_a_button_press_counts_once_on_release_and_the_cap_comes_back_to_the_sam
 def test_button_travel_is_measured_from_the_cap_slide():
     episode = _episode("R3", 0)
     monitor = next(m for m in episode.monitors if isinstance(m, ButtonPresses))
-    assert monitor.displacement(episode.view) == pytest.approx(0.0, abs=1e-3)  # preloaded against the top stop (a soft limit)
+    # Preloaded against its top stop (a soft limit: within a millimetre of it).
+    assert monitor.displacement(episode.view) == pytest.approx(0.0, abs=1e-3)
     force = 5.0  # N, held: the cap settles where the spring balances it, short of the bottom stop
     episode.twin.data.xfrc_applied[episode.view.body("button_cap"), 2] = -force
     _run(episode, 0.5)
