@@ -77,10 +77,14 @@ class ControlLoop:
         clock: Clock,
         rate_hz: float = 125.0,
         observers: tuple[TickObserver, ...] = (),
+        rest_at_limit: bool = False,
     ):
+        """`rest_at_limit`: when `run` reaches `max_ticks` with the episode unfinished, stream a controlled stop to
+        rest before returning (entry points want this; tests that run a loop in slices do not)."""
         self.driver, self.supervisor, self.source, self.clock = driver, supervisor, source, clock
         self.period_ns = round(1e9 / rate_hz)
         self.observers = observers
+        self.rest_at_limit = rest_at_limit
         self.timer = TickTimer(self.period_ns / 1e9)  # the servo-critical path: read, source, supervisor, send
         self.observer_timer = TickTimer(self.period_ns / 1e9)  # recorder, cameras on the twin
         self._stop_request = ""
@@ -139,7 +143,12 @@ class ControlLoop:
             except Exception:  # noqa: BLE001 - recorded by the supervisor; the original error is the one to report
                 pass
             raise
-        if stopped_by:
+        if not finished and not stopped_by and self.rest_at_limit:  # cut by max_ticks, maybe moving
+            self.supervisor.protective_stop(tick, f"episode reached its limit of {max_ticks} ticks")
+            stopped = True
+        else:
+            stopped = bool(stopped_by)
+        if stopped:
             tick, state = self._wind_down(start_ns, tick, state)
         return LoopReport(
             ticks=tick,

@@ -147,7 +147,7 @@ def run_episode(config: RunConfig) -> EpisodeResult:
                 recorder.watch_safety(supervisor)
             executor, tap, feed = _chunk_execution(config, arm, supervisor, recorder)
             loop = ControlLoop(driver, supervisor, executor, clock, config.loop.servo_rate_hz,
-                               (tap, *observers))
+                               (tap, *observers), rest_at_limit=True)
             try:
                 with ctrl_c_stops(loop):
                     report = loop.run(max_ticks=round(config.loop.max_duration_s * config.loop.servo_rate_hz))

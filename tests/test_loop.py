@@ -124,3 +124,17 @@ def test_scripted_motion_respects_its_limit_fraction(arm):
     speed = np.abs(np.diff(q, axis=0)).max() / 0.001
     assert speed <= 0.5 * arm.v_max[0] * 1.001
     assert speed > 0.4 * arm.v_max[0]  # not needlessly slow either
+
+
+def test_an_episode_cut_by_its_tick_limit_streams_a_controlled_stop_to_rest(arm):
+    twin, driver, supervisor = _setup(arm)
+    source = ScriptedMotion(arm, [Waypoint(tuple(arm.home + np.array([1.0, 0, 0, 0, 0, 0])))], limit_fraction=1.0)
+    recorder = Recorder()
+    loop = ControlLoop(driver, supervisor, source, TwinClock(twin), 125.0, (recorder,), rest_at_limit=True)
+    report = loop.run(max_ticks=60)
+    assert not report.finished and report.ticks > 60  # the limit, then the wind-down ticks
+    assert any("limit of 60 ticks" in e.reason for e in supervisor.events)
+    speeds = np.abs(np.diff(np.array([r.approved.q for r in recorder.records]), axis=0)).max(axis=1) / 0.008
+    assert speeds[58] > 0.5  # it was moving fast when the limit came
+    assert speeds[-1] < 1e-6  # and the stop streamed it to rest, without a jump
+    assert np.abs(np.diff(speeds)).max() < arm.a_max[0] * 0.008 * 1.5

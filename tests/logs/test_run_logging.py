@@ -42,7 +42,9 @@ def test_main_job_writes_a_log_and_prints_its_path(tmp_path):
 
 def test_no_log_writes_nothing(tmp_path):
     result = _run("--robot", "sim", "--no-log", "--no-cameras", "--max-duration", "1", cwd=tmp_path)
-    assert "stopped after 1.00 s" in result.stdout and "log:" not in result.stdout
+    # cut at 1 s, then the controlled stop streams the arm to rest (a few more ticks)
+    assert "stopped after 1." in result.stdout and "episode reached its limit" in result.stdout
+    assert "log:" not in result.stdout
     assert list(tmp_path.iterdir()) == []
 
 
