@@ -2,6 +2,8 @@
 
 Loading uses torch.load(weights_only=True): only tensors and plain containers, no code, nothing fetched. A plug-in
 checkpoint also holds its (frozen) base, so one file deploys ActMem, and the same file can run the base alone.
+Weights may be stored in float16 (half the file; a shipped checkpoint stays small): loading casts them back into
+the float32 model, so only their rounding differs.
 """
 
 from __future__ import annotations
@@ -30,19 +32,31 @@ class LoadedPolicy:
     meta: dict[str, Any]
 
 
+WEIGHT_DTYPES = {"float32": torch.float32, "float16": torch.float16}
+
+
 def save_checkpoint(
-    path: str | Path, base: FlowVLA, norm: Normalization, plugin: ActMem | None = None, meta: dict | None = None
+    path: str | Path, base: FlowVLA, norm: Normalization, plugin: ActMem | None = None, meta: dict | None = None,
+    weights: str = "float32",
 ) -> None:
-    """Write atomically (a temporary file, then rename), so a crash never leaves half a checkpoint."""
+    """Write atomically (a temporary file, then rename), so a crash never leaves half a checkpoint. `weights`:
+    "float32" or "float16" storage for the floating-point weights (statistics stay float32)."""
     if plugin is not None and plugin.base is not base:
         raise CheckpointError("the plug-in was built on another base object than the one being saved")
+    if weights not in WEIGHT_DTYPES:
+        raise CheckpointError(f"weights must be one of {tuple(WEIGHT_DTYPES)}, got {weights!r}")
+    dtype = WEIGHT_DTYPES[weights]
+
+    def stored(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        return {k: v.to(dtype) if v.is_floating_point() else v for k, v in state.items()}
+
     payload = {
         "format": FORMAT,
         "base_config": base.cfg.to_dict(),
-        "base_state": base.state_dict(),
+        "base_state": stored(base.state_dict()),
         "normalization": norm.to_dict(),
         "plugin_config": None if plugin is None else plugin.cfg.to_dict(),
-        "plugin_state": None if plugin is None else plugin.plugin_state_dict(),
+        "plugin_state": None if plugin is None else stored(plugin.plugin_state_dict()),
         "meta": dict(meta or {}),
     }
     path = Path(path)

@@ -3,13 +3,19 @@
   python -m policies.train --data DIR_OR_NPZ --stage base --out runs/base.pt [--preset small] [--obs-mode lowdim]
   python -m policies.train --data DIR_OR_NPZ --stage plugin --base runs/base.pt --out runs/actmem.pt \
       [--handover 0.4] [--mamba-layers 2] [--mamba-width 128] [--pae-depth 4] [--ablation full]
+
+A demonstration set's `demos.json` (written by `python -m sim.demos`, found in --data or its parent folder) is read
+as plain JSON: its action rate sets the base's (unless --action-rate says otherwise, which must then agree), and its
+task, instruction and step limit B go into the checkpoint's meta, where evaluation finds them.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
+from pathlib import Path
 
 import torch
 
@@ -44,11 +50,15 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=0, help="torch CPU threads (0: torch's default)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--weights", choices=("float32", "float16"), default="float32",
+                   help="storage of the checkpoint's weights (float16: half the file, e.g. to ship it)")
     g = p.add_argument_group("base (--stage base)")
     g.add_argument("--obs-mode", choices=OBS_MODES, default="lowdim")
     g.add_argument("--horizon", type=int, help="H, actions per chunk")
     g.add_argument("--exec-steps", type=int, help="s, actions executed per query (the memory's block length)")
     g.add_argument("--num-steps", type=int, help="n Euler steps")
+    g.add_argument("--action-rate", type=float, metavar="HZ",
+                   help="the rate the data's actions were recorded at (default: demos.json's, else 20)")
     g = p.add_argument_group("plug-in (--stage plugin)")
     g.add_argument("--ablation", choices=ABLATIONS, default="full")
     g.add_argument("--handover", type=float, help="r in (0, 1]: the PAE's share of the flow time")
@@ -64,6 +74,28 @@ def _overrides(args: argparse.Namespace, names: dict[str, str]) -> dict:
     return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg) is not None}
 
 
+def dataset_meta(data: str | Path) -> dict:
+    """task, instruction, step_limit and action_rate_hz from the set's demos.json, if there is one."""
+    path = Path(data)
+    for folder in (path, path.parent) if path.is_dir() else (path.parent, path.parent.parent):
+        if (folder / "demos.json").is_file():
+            try:
+                demos = json.loads((folder / "demos.json").read_text())
+            except (OSError, ValueError) as err:
+                raise PolicyError(f"{folder / 'demos.json'}: not readable JSON ({err})") from None
+            return {k: demos[k] for k in ("task", "instruction", "step_limit", "action_rate_hz") if k in demos}
+    return {}
+
+
+def _action_rate(args: argparse.Namespace, meta: dict) -> dict:
+    recorded = meta.get("action_rate_hz")
+    if args.action_rate is not None and recorded is not None and abs(args.action_rate - recorded) > 1e-9:
+        raise PolicyError(f"--action-rate {args.action_rate:g} Hz differs from the {recorded:g} Hz in the data's "
+                          "demos.json: the chunks would run at the wrong speed; drop --action-rate")
+    rate = args.action_rate if args.action_rate is not None else recorded
+    return {} if rate is None else {"action_rate_hz": float(rate)}
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     if args.threads > 0:
@@ -72,18 +104,26 @@ def main(argv: list[str] | None = None) -> int:
         train = TrainConfig(steps=args.steps, batch_size=args.batch_size, episodes_per_batch=args.episodes_per_batch,
                             lr=args.lr, seed=args.seed, progress=not args.no_progress)
         episodes = load_episodes(args.data)
+        data_meta = dataset_meta(args.data)
         start = time.monotonic()
         if args.stage == "base":
             objects = episodes[0].objects
             object_dim = 0 if args.obs_mode == "images" or objects is None else objects.shape[1]
-            cfg = base_preset(args.preset, obs_mode=args.obs_mode, object_dim=object_dim, **_overrides(
-                args, {"horizon": "horizon", "exec_steps": "exec_steps", "num_steps": "num_steps"}))
+            fields = _overrides(args, {"horizon": "horizon", "exec_steps": "exec_steps", "num_steps": "num_steps"})
+            cfg = base_preset(args.preset, obs_mode=args.obs_mode, object_dim=object_dim,
+                              **_action_rate(args, data_meta), **fields)
             model, norm, losses = train_base(episodes, cfg, train)
-            save_checkpoint(args.out, model, norm, meta={"stage": "base", "data": str(args.data), "seed": args.seed})
+            save_checkpoint(args.out, model, norm, meta={
+                **data_meta, "stage": "base", "data": str(args.data), "seed": args.seed, "steps": args.steps,
+                "train_s": round(time.monotonic() - start, 1), "weights": args.weights}, weights=args.weights)
         else:
             if not args.base:
                 raise PolicyError("--stage plugin needs --base BASE_CHECKPOINT (train one with --stage base)")
             loaded = load_checkpoint(args.base)
+            rate = _action_rate(args, data_meta).get("action_rate_hz", loaded.base.cfg.action_rate_hz)
+            if abs(rate - loaded.base.cfg.action_rate_hz) > 1e-9:
+                raise PolicyError(f"the data's actions are at {rate:g} Hz, the base {args.base} was trained for "
+                                  f"{loaded.base.cfg.action_rate_hz:g} Hz: train the plug-in on the base's data")
             fields = _overrides(args, {
                 "handover": "handover", "mamba_layers": "mamba_layers", "mamba_width": "mamba_width",
                 "pae_depth": "pae_depth", "pae_layers": "pae_layers", "history_tokens": "history_tokens"})
@@ -93,8 +133,11 @@ def main(argv: list[str] | None = None) -> int:
             model, losses = train_plugin(episodes, loaded.base, loaded.norm, cfg, train)
             plugin_params, base_params = model.parameter_counts()
             print(f"plug-in parameters: {plugin_params} ({100 * plugin_params / base_params:.2f}% of the base)")
-            save_checkpoint(args.out, loaded.base, loaded.norm, model,
-                            meta={"stage": "plugin", "data": str(args.data), "seed": args.seed, "base": args.base})
+            save_checkpoint(args.out, loaded.base, loaded.norm, model, meta={
+                **loaded.meta, **data_meta, "stage": "plugin", "data": str(args.data), "seed": args.seed,
+                "steps": args.steps, "base": args.base, "base_seed": loaded.meta.get("seed"),
+                "base_steps": loaded.meta.get("steps"), "base_train_s": loaded.meta.get("train_s"),
+                "train_s": round(time.monotonic() - start, 1), "weights": args.weights}, weights=args.weights)
     except PolicyError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
