@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 from drivers.dobot.config import NovaConfig
@@ -39,6 +40,29 @@ class CameraConfig:
 
 
 @dataclass(frozen=True)
+class PolicyRunConfig:
+    """What makes the chunks: the ActMem policy on a task scene (the twin's default) or the scripted motion."""
+
+    source: Literal["auto", "policy", "scripted"] = "auto"  # auto: policy on the twin, scripted on a Nova
+    task: str | None = None  # the task the policy runs (None: R3, the default task); the scripted motion has none
+    checkpoint: Path | None = None  # None: the task's shipped checkpoint (policies/checkpoints/)
+    base_only: bool = False  # run the checkpoint's memoryless base alone (the paper's baseline)
+    step_limit: int = 0  # action steps B the episode lasts; 0: the checkpoint's (from its demos.json)
+
+    def __post_init__(self):
+        require(self.step_limit >= 0, "policy.step_limit", f"must be >= 0 action steps, got {self.step_limit}",
+                "use 0 (the checkpoint's B) or the task's B, e.g. 240 for R3")
+        if self.source == "scripted":
+            given = [name for name, v in (("task", self.task), ("checkpoint", self.checkpoint),
+                                          ("base_only", self.base_only), ("step_limit", self.step_limit)) if v]
+            require(not given, f"policy.{given[0] if given else 'source'}", "the scripted motion runs no task and "
+                    "no checkpoint", "drop it, or use --source policy")
+
+
+DEFAULT_TASK = "R3"
+
+
+@dataclass(frozen=True)
 class RunConfig:
     robot: Literal["sim", "nova"] = "sim"  # nova: a Nova (or its emulator) over the V4 TCP protocol
     arm: Literal["nova5", "nova2"] = "nova5"
@@ -50,8 +74,24 @@ class RunConfig:
     log: LogConfig = field(default_factory=LogConfig)  # the MCAP episode log (logs/recorder.py)
     execution: ExecutionConfig = field(default_factory=ExecutionConfig)  # chunks -> servo targets (docs/execution.md)
     nova: NovaConfig = field(default_factory=NovaConfig)  # where the controller is (--robot nova; drivers/dobot)
+    policy: PolicyRunConfig = field(default_factory=PolicyRunConfig)  # the chunk source (docs/default-policy.md)
+
+    @property
+    def source(self) -> str:
+        """"policy" or "scripted": policy.source with "auto" resolved (policy on the twin, scripted on a Nova)."""
+        if self.policy.source != "auto":
+            return self.policy.source
+        return "policy" if self.robot == "sim" else "scripted"
+
+    @property
+    def task(self) -> str | None:
+        """The task the episode runs (the policy's), None for the scripted motion."""
+        return (self.policy.task or DEFAULT_TASK) if self.source == "policy" else None
 
     def __post_init__(self):
+        require(not (self.robot == "nova" and self.policy.source == "policy"), "policy.source",
+                "the policy cannot run on a Nova yet: the controller gives no object poses (the low-dimensional "
+                "observation) and the real cameras are not wired in", "use --source scripted with --robot nova")
         if self.robot == "nova" and self.nova.servo_t_s is None:
             require(self.loop.servo_rate_hz <= 250, "loop.servo_rate_hz", f"ServoJ's t is the servo period and must "
                     f"be >= 0.004 s; {self.loop.servo_rate_hz} Hz gives {1 / self.loop.servo_rate_hz:.4f} s",

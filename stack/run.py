@@ -1,7 +1,11 @@
 """`python -m stack.run --robot sim`: run one headless episode on the twin (or a real Nova) and print a summary.
 
+On the twin the default episode is the ActMem policy (the shipped checkpoint) on the default task, R3, judged by the
+task; `--source scripted` runs the scripted motion instead (the default on a Nova, which gives no object poses).
 Defaults are embedded: no config file, no hardware and no network are needed for `--robot sim`. A TOML file
 (`--config`) overrides the defaults and flags override the file; every bad value is reported with its field name.
+Exit status: 0 when the episode ran to its end (the policy's step limit, or the script's end) whatever the task's
+outcome (the summary and the log say it); 1 when it was cut short or failed; 2 for a bad setting; 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -13,45 +17,37 @@ import json
 import signal
 import sys
 import threading
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from drivers.base import Driver
 from logs.metadata import EpisodeInfo, new_log_path
-from logs.recorder import Recorder, RecordingStats
+from logs.recorder import Recorder
 from logs.taps import RecordedChunkSource
+from policies import PolicyError
 from safety.supervisor import SafetySupervisor
 from stack.config import RunConfig
 from stack.description import ARM_NAMES, ArmSpec, arm_spec
 from stack.errors import ConfigError, StackError
-from stack.loop import Clock, ControlLoop, LoopReport
+from stack.loop import Clock, ControlLoop
 from stack.execution.executor import ChunkExecutor
-from stack.execution.feeds import InlineChunkFeed
+from stack.execution.feeds import InlineChunkFeed, ThreadedChunkFeed
 from stack.execution.scripted import ScriptedChunkSource
-from stack.execution.stats import ExecutionStats
 from stack.execution.tap import ExecutedActionTap
 from stack.motion import demo_waypoints
+from stack.policy_episode import PolicyEpisode
+from stack.policy_setup import LoadedPolicy, pin_policy_threads
 from stack.settings import from_dict, load_toml
-
-
-@dataclass
-class EpisodeResult:
-    report: LoopReport
-    supervisor: SafetySupervisor
-    camera_frames: int
-    camera_render_s: float
-    tracking_error_rad: float  # |measured - last approved| at the end, max over joints
-    log: RecordingStats | None = None  # the episode's MCAP log, unless --no-log
-    execution: ExecutionStats | None = None  # the chunk executor's figures
+from stack.summary import EpisodeResult, _safety_summary, summarize  # noqa: F401 (_safety_summary: tests)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m stack.run",
-        description="Run one episode of the Nova stack: a scripted motion (until a policy checkpoint is given) "
-        "executed through the safety supervisor on the MuJoCo twin or a real arm.",
+        description="Run one episode of the Nova stack through the safety supervisor: on the MuJoCo twin the "
+        "ActMem policy on a task (default R3, the shipped checkpoint), or a scripted motion (the default on a real "
+        "arm).",
     )
     parser.add_argument("--robot", choices=["sim", "nova"], default=None,
                         help="which driver: sim = the MuJoCo twin (default); nova = a Nova controller (or its "
@@ -60,6 +56,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--dashboard-port", type=int, metavar="P", help="--robot nova: dashboard port (default 29999)")
     parser.add_argument("--feedback-port", type=int, metavar="Q", help="--robot nova: feedback port (default 30004)")
     parser.add_argument("--arm", choices=ARM_NAMES, default=None, help="arm model (default nova5)")
+    parser.add_argument("--source", choices=["policy", "scripted"], default=None,
+                        help="what makes the chunks: policy = the ActMem policy on a task (default on the twin); "
+                        "scripted = the scripted motion (default with --robot nova)")
+    parser.add_argument("--task", help="--source policy: the task (default R3; docs/tasks.md)")
+    parser.add_argument("--checkpoint", type=Path, metavar="PATH",
+                        help="--source policy: policy checkpoint (default: the task's, policies/checkpoints/)")
+    parser.add_argument("--base-only", action="store_true",
+                        help="--source policy: run the checkpoint's memoryless base alone (the paper's baseline)")
+    parser.add_argument("--step-limit", type=int, metavar="B",
+                        help="--source policy: action steps the episode lasts (default: the checkpoint's B)")
     parser.add_argument("--config", type=Path, help="TOML file with settings (see docs/configuration.md); flags win")
     parser.add_argument("--servo-rate", type=float, metavar="HZ", help="servo loop rate (default 125 Hz)")
     parser.add_argument("--max-duration", type=float, metavar="S", help="hard cap on the episode length (default 60 s)")
@@ -87,13 +93,18 @@ def config_from_args(args: argparse.Namespace) -> RunConfig:
     data["cameras"].update(cameras)
     data["nova"].update({k: v for k, v in {"host": args.host, "dashboard_port": args.dashboard_port,
                                            "feedback_port": args.feedback_port}.items() if v is not None})
+    data["policy"].update({k: v for k, v in {
+        "source": args.source, "task": args.task, "checkpoint": str(args.checkpoint) if args.checkpoint else None,
+        "base_only": True if args.base_only else None, "step_limit": args.step_limit}.items() if v is not None})
     data["log"].update({k: v for k, v in {"dir": str(args.log_dir) if args.log_dir else None,
                                           "enabled": False if args.no_log else None}.items() if v is not None})
     return from_dict(RunConfig, data)
 
 
-def build_robot(config: RunConfig, arm: ArmSpec) -> tuple[Driver, Clock, object]:
-    """(driver, loop clock, twin or None) for config.robot; the episode itself is the same for every robot."""
+def build_robot(config: RunConfig, arm: ArmSpec, scene: PolicyEpisode | None = None
+                ) -> tuple[Driver, Clock, object]:
+    """(driver, loop clock, twin or None) for config.robot (on the twin, `scene`'s task scene if given); the
+    episode itself is the same for every robot."""
     if config.robot == "nova":
         from drivers.dobot import FeedbackClock, NovaDriver
         from stack.clock import WallClock
@@ -106,22 +117,27 @@ def build_robot(config: RunConfig, arm: ArmSpec) -> tuple[Driver, Clock, object]
     from sim.twin import Twin
     from sim.twin_driver import TwinDriver
 
-    twin = Twin(arm, config.twin)
+    twin = scene.build_twin(arm, config.twin) if scene is not None else Twin(arm, config.twin)
     return TwinDriver(twin), TwinClock(twin), twin
 
 
-def run_episode(config: RunConfig) -> EpisodeResult:
-    """Build the robot (twin or Nova), its supervisor, and run the scripted episode through the control loop."""
+def run_episode(config: RunConfig, policy: LoadedPolicy | None = None) -> EpisodeResult:
+    """Build the robot (twin or Nova), its supervisor, and run the episode (the policy on its task, or the scripted
+    motion) through the control loop. `policy`: an already loaded policy (the evaluation reuses one)."""
     from sim.cameras import TwinCameras
 
     arm = arm_spec(config.arm)
     period = 1.0 / config.loop.servo_rate_hz
-    driver, clock, twin = build_robot(config, arm)
+    scene = PolicyEpisode(config, policy) if config.source == "policy" else None
+    if scene is not None:  # the chunk contract is the checkpoint's
+        config = dataclasses.replace(config, execution=scene.execution)
+    driver, clock, twin = build_robot(config, arm, scene)
     with_cameras = config.cameras.enabled and twin is not None  # camera drivers for the real arm: not yet
-    observers = []
+    observers = [scene.judge] if scene is not None else []
     recorder = None
     if config.log.enabled:
-        info = EpisodeInfo(config.robot, config.arm, config.loop.servo_rate_hz,
+        task = {"task": scene.spec.name, "instruction": scene.spec.instruction} if scene else {}
+        info = EpisodeInfo(config.robot, config.arm, config.loop.servo_rate_hz, **task,
                            action_rate_hz=config.execution.action_rate_hz, cameras=arm.cameras if with_cameras else (),
                            config_json=json.dumps(dataclasses.asdict(config), default=str))
         # The executed-action tap records each action step (below), so the recorder must not derive its own.
@@ -145,7 +161,9 @@ def run_episode(config: RunConfig) -> EpisodeResult:
             supervisor.start(driver.read_state())
             if recorder is not None:
                 recorder.watch_safety(supervisor)
-            executor, tap, feed = _chunk_execution(config, arm, supervisor, recorder)
+            source = scene.make_source(cameras) if scene is not None else None
+            executor, tap, feed = _chunk_execution(config, arm, supervisor, recorder, policy=source,
+                                                   simulated=clock.simulated, scene=scene)
             loop = ControlLoop(driver, supervisor, executor, clock, config.loop.servo_rate_hz,
                                (tap, *observers), rest_at_limit=True)
             try:
@@ -164,6 +182,12 @@ def run_episode(config: RunConfig) -> EpisodeResult:
             failure = sys.exc_info()[1]  # the error propagating through this finally, if any
             outcome = {"finished": report.finished, "ticks": report.ticks, "safety_state": supervisor.state.value} \
                 if report else {"error": f"{type(failure).__name__}: {failure}"}
+            if report and scene is not None:
+                task = scene.outcome(supervisor.state.value)
+                outcome.update(success=task.success, score=f"{task.score:.4f}", seed=config.seed,
+                               policy=scene.policy.name, events=" ".join(task.events))
+                for t, event in scene.episode.events:
+                    recorder.log_event(round(t * 1e9), "info", f"task event {event}", source="task")
             log = recorder.close(outcome)
     error = float(np.max(np.abs(report.final_state.q - supervisor.last_approved.q)))
     return EpisodeResult(
@@ -174,6 +198,9 @@ def run_episode(config: RunConfig) -> EpisodeResult:
         tracking_error_rad=error,
         log=log,
         execution=executor.stats,
+        task=scene.outcome(supervisor.state.value) if scene is not None else None,
+        policy=scene.policy.describe() if scene is not None else "",
+        source=scene.source if scene is not None else None,
     )
 
 
@@ -201,74 +228,43 @@ def ctrl_c_stops(loop: ControlLoop):
         signal.signal(signal.SIGINT, previous)
 
 
-def _chunk_execution(config: RunConfig, arm: ArmSpec, supervisor: SafetySupervisor, recorder: Recorder | None
-                     ) -> tuple[ChunkExecutor, ExecutedActionTap, InlineChunkFeed]:
-    """The scripted motion as chunks (the policy's stand-in) -> ChunkExecutor, with the executed-action tap.
+def _chunk_execution(config: RunConfig, arm: ArmSpec, supervisor: SafetySupervisor, recorder: Recorder | None,
+                     policy=None, simulated: bool = True, scene: PolicyEpisode | None = None
+                     ) -> tuple[ChunkExecutor, ExecutedActionTap, InlineChunkFeed | ThreadedChunkFeed]:
+    """The chunk source (`policy`, or the scripted motion) -> ChunkExecutor, with the executed-action tap.
 
     The script makes a chunk in about 0.5 ms, pure Python: inline on the servo thread costs less than a worker thread
-    would (which takes the GIL from the servo thread). A policy (torch, which releases the GIL, and slow) goes
-    through stack.execution.feeds.ThreadedChunkFeed instead."""
+    would (which takes the GIL from the servo thread). The policy runs inline in simulated time (deterministic: a
+    slow query only slows the simulation) and on a worker thread (ThreadedChunkFeed) on the wall clock, where a
+    late chunk makes the arm hold, never miss a tick."""
     ex = config.execution
-    source = ScriptedChunkSource(arm, demo_waypoints(arm), ex)
+    source = policy if policy is not None else ScriptedChunkSource(arm, demo_waypoints(arm), ex)
     if recorder is not None:
         source = RecordedChunkSource(source, recorder, ex.action_rate_hz)  # every chunk into the log
-    feed = InlineChunkFeed(source)
+    threaded = policy is not None and not simulated
+    feed = ThreadedChunkFeed(source, ex.request_lead_steps) if threaded else InlineChunkFeed(source)
     on_step = None
     if recorder is not None:
         def on_step(record, action, valid):
             recorder.record_executed(record.state.stamp_ns, action, round(record.t * ex.action_rate_hz), valid)
+            if scene is not None:  # the low-dimensional observation, as the demonstrations record it
+                recorder.record_objects(record.state.stamp_ns, scene.episode.object_state())
     tap = ExecutedActionTap(ex.block, feed.feed_executed, stopped=lambda: not supervisor.state.moving_allowed,
                             on_step=on_step)
     return ChunkExecutor(arm, ex, config.loop.servo_rate_hz, feed, tap), tap, feed
-
-
-def summarize(config: RunConfig, result: EpisodeResult) -> str:
-    r = result.report
-    lines = [
-        f"robot {config.robot} ({config.arm}): {'finished' if r.finished else 'stopped'} after {r.duration_s:.2f} s "
-        f"of robot time in {r.wall_s:.2f} s wall ({r.duration_s / max(r.wall_s, 1e-9):.1f}x real time)"
-        + (f" ({r.stopped_by})" if r.stopped_by else ""),
-        f"servo loop: {r.timing.describe()}",
-        f"observers (recorder, twin cameras) per tick: p50 {r.observer_timing.work_p50_s * 1e3:.3f} ms, "
-        f"max {r.observer_timing.work_max_s * 1e3:.3f} ms",
-        _safety_summary(result.supervisor),
-        f"final tracking error: {np.degrees(result.tracking_error_rad):.3f} deg",
-    ]
-    if result.execution is not None:
-        lines.append(f"execution: {result.execution.describe()}")
-    if result.camera_frames:
-        fps = result.camera_frames / max(result.camera_render_s, 1e-9)
-        lines.append(f"cameras: {result.camera_frames} frames rendered ({fps:.0f} frames/s while rendering)")
-    if result.log is not None:
-        problem = f"; LOG ERROR: {result.log.error}" if result.log.error else ""
-        lines.append(f"log: {result.log.path} ({result.log.total} messages, {result.log.dropped} dropped{problem})")
-    return "\n".join(lines)
-
-
-def _safety_summary(supervisor: SafetySupervisor, shown: int = 10) -> str:
-    """The final state, then every state transition with its reason (interventions without one are counted)."""
-    events = supervisor.events
-    transitions = [e for e in events if e.from_state != e.to_state or e.kind in ("reset", "estop")]
-    others = len(events) - len(transitions)
-    lines = [f"safety: {supervisor.state.value}, {len(transitions)} transitions, {others} other events"]
-    lines += [f"  {e.describe()}" for e in transitions[:shown]]
-    if len(transitions) > shown:
-        lines.append(f"  ... {len(transitions) - shown} more in the log")
-    if others:
-        first = next(e for e in events if e not in transitions)
-        lines.append(f"  first other event: {first.describe()}")
-    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         config = config_from_args(args)
+        if config.source == "policy":
+            pin_policy_threads()
         result = run_episode(config)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except StackError as err:
+    except (StackError, PolicyError) as err:
         print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
         return 1
     text = summarize(config, result)

@@ -1,5 +1,6 @@
 """`python -m stack.run`: the main job, as a user runs it (a real subprocess)."""
 
+import re
 import subprocess
 import sys
 
@@ -10,10 +11,15 @@ def _run(*args, timeout=120):
     return subprocess.run([sys.executable, "-m", "stack.run", *args], capture_output=True, text=True, timeout=timeout)
 
 
-def test_main_job_runs_headless_and_summarises():
-    result = _run("--robot", "sim")
+def test_main_job_runs_headless_and_summarises(tmp_path):
+    """The default episode: the shipped ActMem checkpoint on R3, judged by the task, exit 0 whatever it scores."""
+    result = _run("--robot", "sim", "--log-dir", str(tmp_path))
     assert result.returncode == 0, result.stderr
     assert "finished after" in result.stdout
+    assert re.search(r"^policy: ActMem from \S+/policies/checkpoints/r3_lowdim\.pt \(lowdim, H=20, s=10 at 25 Hz\)$",
+                     result.stdout, re.M), result.stdout
+    assert re.search(r"^task R3 seed 0 \(ActMem\): (success|failed \(.+\)), score \d/4, events \[", result.stdout,
+                     re.M), result.stdout
     assert "servo loop:" in result.stdout and "missed ticks" in result.stdout
     assert "cameras:" in result.stdout and "safety: normal" in result.stdout
 
@@ -22,7 +28,7 @@ def test_help_explains_every_flag():
     result = _run("--help")
     assert result.returncode == 0
     for flag in ["--robot", "--arm", "--config", "--servo-rate", "--max-duration", "--no-cameras", "--camera-rate",
-                 "--seed", "--quiet"]:
+                 "--seed", "--quiet", "--source", "--task", "--checkpoint", "--base-only", "--step-limit"]:
         assert flag in result.stdout
 
 

@@ -12,7 +12,8 @@ from stack.settings import from_dict, load_toml
 
 
 def test_main_job_runs_chunks_through_the_executor_and_logs_what_ran(tmp_path):
-    config = from_dict(RunConfig, {"cameras": {"enabled": False}, "log": {"dir": str(tmp_path)}})
+    config = from_dict(RunConfig, {"cameras": {"enabled": False}, "log": {"dir": str(tmp_path)},
+                                   "policy": {"source": "scripted"}})
     result = run_episode(config)
     stats = result.execution
     assert result.report.finished and result.supervisor.state.value == "normal"

@@ -116,8 +116,9 @@ def test_stack_run_on_the_emulator_follows_the_direct_twin(tmp_path):
         emulator.communicate(timeout=10)
     assert nova.returncode == 0, nova.stdout + nova.stderr
     assert "robot nova (nova5): finished" in nova.stdout and "safety: normal" in nova.stdout, nova.stdout
-    sim = subprocess.run([python, "-m", "stack.run", "--robot", "sim", "--no-cameras", "--config", str(settings),
-                          "--log-dir", str(tmp_path / "sim")], capture_output=True, text=True, timeout=120)
+    sim = subprocess.run([python, "-m", "stack.run", "--robot", "sim", "--source", "scripted", "--no-cameras",
+                          "--config", str(settings), "--log-dir", str(tmp_path / "sim")],
+                         capture_output=True, text=True, timeout=120)
     assert sim.returncode == 0, sim.stderr
     reference, trial = _log(tmp_path / "sim"), _log(tmp_path / "nova")
     assert len(trial) == len(reference)  # the same episode, tick for tick

@@ -1,0 +1,144 @@
+"""`python -m stack.evaluate --task R3 --episodes 20`: ActMem against its memoryless base on the twin, as the paper
+compares them (success under the task's step limit B, and the tiered score).
+
+Every episode is the main job's (stack.run.run_episode): the task reset from its seed, the policy through the
+executor -> safety supervisor -> TwinDriver, in simulated time, judged by the task over its first B action steps
+(the strict rule: the right count, then the terminal action, nothing watched after it; a safety stop fails the
+episode). Both policies run the same seeds, so they face the same layouts; seeds start at 1000 by default, clear of
+the demonstrations' (0..49 for the shipped checkpoint).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from policies import PolicyError
+from stack.config import PolicyRunConfig, RunConfig
+from stack.errors import ConfigError, StackError
+from stack.policy_episode import TaskOutcome
+from stack.policy_setup import LoadedPolicy, load_policy, pin_policy_threads
+from stack.run import run_episode
+from stack.settings import from_dict
+
+HELD_OUT_SEED = 1000
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m stack.evaluate",
+        description="Run policy episodes of a task on the MuJoCo twin through the real path (executor, safety "
+        "supervisor, twin driver) and print the success rate and mean tiered score of ActMem and of its "
+        "memoryless base.")
+    parser.add_argument("--task", default="R3", help="the task (default R3; docs/tasks.md)")
+    parser.add_argument("--episodes", type=int, default=20, help="episodes per policy (default 20)")
+    parser.add_argument("--checkpoint", type=Path, metavar="PATH",
+                        help="an ActMem checkpoint (default: the task's shipped one, policies/checkpoints/)")
+    parser.add_argument("--base-only", action="store_true", help="evaluate only the memoryless base")
+    parser.add_argument("--seed", type=int, default=HELD_OUT_SEED,
+                        help=f"seed of the first episode; episode i uses seed + i (default {HELD_OUT_SEED})")
+    parser.add_argument("--step-limit", type=int, metavar="B", default=0,
+                        help="action steps per episode (default: the checkpoint's B, or --demos')")
+    parser.add_argument("--demos", type=Path, metavar="DIR", help="take B from DIR/demos.json (python -m sim.demos)")
+    parser.add_argument("--arm", default="nova5", help="arm model (default nova5)")
+    parser.add_argument("--json", type=Path, metavar="FILE", help="also write every episode's outcome to FILE")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def demos_step_limit(folder: Path) -> int:
+    path = folder / "demos.json"
+    try:
+        limit = json.loads(path.read_text()).get("step_limit")
+    except (OSError, ValueError) as err:
+        raise ConfigError("--demos", f"{path}: not a readable demos.json ({err})",
+                          "pass the folder `python -m sim.demos --out` wrote") from None
+    if not isinstance(limit, int) or limit < 1:
+        raise ConfigError("--demos", f"{path} holds no step limit", "record the set with python -m sim.demos")
+    return limit
+
+
+def run_config(args: argparse.Namespace, seed: int, base_only: bool, step_limit: int, policy_of: LoadedPolicy
+               ) -> RunConfig:
+    policy = PolicyRunConfig(source="policy", task=args.task, checkpoint=args.checkpoint, base_only=base_only,
+                             step_limit=step_limit)
+    return from_dict(RunConfig, {
+        "robot": "sim", "arm": args.arm, "seed": seed, "policy": policy,
+        "cameras": {"enabled": policy_of.obs_mode == "images"}, "log": {"enabled": False},
+        "loop": {"max_duration_s": max(60.0, step_limit / policy_of.runner.action_rate_hz + 5.0)}})
+
+
+def evaluate(args: argparse.Namespace) -> dict[str, list[TaskOutcome | str]]:
+    """Every policy on every seed; an episode that ends in a stack error counts as a failure (its message kept)."""
+    if args.episodes < 1:
+        raise ConfigError("--episodes", f"must be >= 1, got {args.episodes}", "use e.g. 20")
+    policies: list[tuple[LoadedPolicy, bool]] = []
+    for base_only in ((True,) if args.base_only else (False, True)):
+        policies.append((load_policy(args.checkpoint, args.task, base_only=base_only), base_only))
+    limit = args.step_limit or (demos_step_limit(args.demos) if args.demos else 0)
+    limit = policies[0][0].step_limit(limit)
+    results: dict[str, list[TaskOutcome | str]] = {policy.name: [] for policy, _ in policies}
+    bar = tqdm(total=args.episodes * len(policies), desc=f"evaluate {args.task}", unit="episode",
+               disable=args.quiet)
+    for seed in range(args.seed, args.seed + args.episodes):
+        for policy, base_only in policies:
+            config = run_config(args, seed, base_only, limit, policy)
+            try:
+                outcome = run_episode(config, policy).task
+            except StackError as err:
+                outcome = f"seed {seed}: {type(err).__name__}: {err}"
+            results[policy.name].append(outcome)
+            bar.update()
+            bar.set_postfix({name.split()[0]: sum(isinstance(o, TaskOutcome) and o.success for o in got)
+                             for name, got in results.items()})
+    bar.close()
+    return results
+
+
+def report(args: argparse.Namespace, results: dict[str, list[TaskOutcome | str]]) -> str:
+    first = next(o for got in results.values() for o in got if isinstance(o, TaskOutcome)) \
+        if any(isinstance(o, TaskOutcome) for got in results.values() for o in got) else None
+    limit = f"step limit B = {first.step_limit} action steps" if first else "no episode ran"
+    lines = [f"{args.task}: {args.episodes} seeds ({args.seed}..{args.seed + args.episodes - 1}) per policy, {limit}",
+             f"{'policy':<18} {'success':>14} {'mean score':>11}  subgoals met (count of episodes)"]
+    for name, got in results.items():
+        outcomes = [o for o in got if isinstance(o, TaskOutcome)]
+        wins = sum(o.success for o in outcomes)
+        score = float(np.mean([o.score if isinstance(o, TaskOutcome) else 0.0 for o in got]))
+        total = outcomes[0].total if outcomes else 0
+        met = " ".join(f"{k}:{sum(o.matched == k for o in outcomes)}" for k in range(total + 1))
+        rate = f"{wins}/{len(got)} ({100 * wins / len(got):.0f}%)"
+        lines.append(f"{name:<18} {rate:>14} {score:>11.3f}  {met}")
+        for o in got:
+            if isinstance(o, str):
+                lines.append(f"  error: {o}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    pin_policy_threads()
+    try:
+        results = evaluate(args)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except (StackError, PolicyError) as err:
+        print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
+        return 1
+    print(report(args, results))
+    if args.json:
+        rows = {name: [o.__dict__ if isinstance(o, TaskOutcome) else {"error": o} for o in got]
+                for name, got in results.items()}
+        args.json.write_text(json.dumps(rows, indent=2, default=list) + "\n")
+    errors = any(isinstance(o, str) for got in results.values() for o in got)
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

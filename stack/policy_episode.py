@@ -1,0 +1,99 @@
+"""The policy's part of an episode on the twin: the task scene, its judge over the first B action steps, the policy
+chunk source, and the outcome the summary and the evaluation report.
+
+The judge is the task's own (sim.tasks.TaskEpisode: physics events, the strict subgoal tracker: the right count,
+then the terminal action, nothing watched after it). It watches the episode's first B action steps, the paper's
+task-specific step limit; the policy is asked for no chunk at or past step B, and the tail of the last chunk (at
+most H - s actions, while the arm comes to rest) is not judged. Success also needs the supervisor never to have
+stopped the arm (stops latch until an acknowledged reset, so the final state tells).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from stack.config import RunConfig
+from stack.description import ArmSpec
+from stack.execution.config import ExecutionConfig
+from stack.policy_setup import LoadedPolicy, check_instruction, load_policy
+from stack.policy_source import PolicyChunkSource, execution_for
+
+
+@dataclass(frozen=True)
+class TaskOutcome:
+    task: str
+    seed: int
+    policy: str  # "ActMem" or "base (memoryless)"
+    success: bool  # the tracker done at step B, and no safety stop
+    score: float  # tiered: subgoals met (before any violation) / total
+    matched: int
+    total: int
+    violation: str | None
+    safety_state: str
+    events: tuple[str, ...]  # the watched events, in order
+    step_limit: int
+
+    def describe(self) -> str:
+        if self.success:
+            state = "success"
+        elif self.violation:
+            state = f"failed ({self.violation})"
+        elif self.safety_state not in ("normal", "reduced_speed"):
+            state = f"failed (safety {self.safety_state})"
+        else:
+            state = f"failed (incomplete after {self.step_limit} steps)"
+        return (f"task {self.task} seed {self.seed} ({self.policy}): {state}, score {self.matched}/{self.total}, "
+                f"events {list(self.events)}")
+
+
+class StepLimitedJudge:
+    """TickObserver: forwards ticks to the task's judge while fewer than `step_limit` action steps have passed."""
+
+    def __init__(self, judge, step_limit: int, action_rate_hz: float):
+        self.judge, self.until_s = judge, step_limit / action_rate_hz
+
+    def on_tick(self, record) -> None:
+        if record.t < self.until_s - 1e-9:
+            self.judge.on_tick(record)
+
+
+class PolicyEpisode:
+    """Set-up of one policy episode: load (or take) the policy, derive the execution settings, build the scene."""
+
+    def __init__(self, config: RunConfig, policy: LoadedPolicy | None = None):
+        from sim.tasks import make_task
+
+        self.spec = make_task(config.task)
+        self.policy = policy or load_policy(config.policy.checkpoint, config.task, base_only=config.policy.base_only,
+                                            seed=config.seed)
+        check_instruction(self.policy, self.spec.instruction)
+        self.execution: ExecutionConfig = execution_for(self.policy.runner, config.execution)
+        self.step_limit = self.policy.step_limit(config.policy.step_limit)
+        self.seed = config.seed
+        self.episode = None
+        self.judge = None
+        self.source: PolicyChunkSource | None = None
+
+    def build_twin(self, arm: ArmSpec, twin_config):
+        """The task's scene, reset from the seed (objects placed, physics settled, time zero)."""
+        twin = self.spec.build_twin(arm, twin_config)
+        self.episode = self.spec.reset(twin, self.seed)
+        self.judge = StepLimitedJudge(self.episode, self.step_limit, self.execution.action_rate_hz)
+        return twin
+
+    def make_source(self, cameras=None) -> PolicyChunkSource:
+        from sim.observations import TwinObservations
+
+        observe = TwinObservations(self.policy.obs_mode, self.episode, cameras)
+        self.source = PolicyChunkSource(self.policy.runner, self.spec.instruction, observe, self.execution,
+                                        self.step_limit, seed=self.seed)
+        return self.source
+
+    def outcome(self, safety_state: str) -> TaskOutcome:
+        tracker = self.episode.tracker
+        safe = safety_state in ("normal", "reduced_speed")
+        return TaskOutcome(
+            task=self.spec.name, seed=self.seed, policy=self.policy.name, success=tracker.done and safe,
+            score=tracker.score, matched=tracker.matched, total=tracker.total, violation=tracker.violation,
+            safety_state=safety_state, events=tuple(e for _, e in tracker.history), step_limit=self.step_limit,
+        )

@@ -1,0 +1,109 @@
+"""The ActMem policy as a chunk source: stack.execution.feeds.ChunkSource around policies.PolicyRunner.
+
+Each query builds a policies.Observation from the measured RobotState (6 joints + gripper, float32) and an injected
+observation function for the rest (object poses in the low-dimensional mode, camera frames in the image mode): the
+twin supplies it (sim/observations.py), so this module knows nothing about where the world comes from. The blocks
+fed back are the executed-action tap's (post-safety approved targets, padded and masked), passed on unchanged; the
+runner's act/feed alternation is the executor's request/cut order, and this class checks it too.
+
+The chunk contract (H, s, action rate) is the checkpoint's: a mismatched ExecutionConfig is refused, naming both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from drivers.base import RobotState
+from policies import Observation, PolicyRunner
+from stack.errors import ConfigError, LifecycleError
+from stack.execution.config import ExecutionConfig
+
+
+@dataclass(frozen=True, eq=False)
+class WorldView:
+    """What the observation function adds to the robot state: camera frames and/or flat object poses."""
+
+    images: dict[str, np.ndarray] = field(default_factory=dict)
+    objects: np.ndarray | None = None
+
+
+ObserveFn = Callable[[RobotState], WorldView]
+
+
+def check_chunk_contract(runner: PolicyRunner, execution: ExecutionConfig) -> None:
+    """Refuse an execution config whose H, s or action rate differ from the policy's (names both values)."""
+    pairs = (("execution.horizon", execution.horizon, runner.horizon, "H, actions per chunk"),
+             ("execution.block", execution.block, runner.exec_steps, "s, actions executed per query"),
+             ("execution.action_rate_hz", execution.action_rate_hz, runner.action_rate_hz, "the action rate"))
+    for name, ours, theirs, what in pairs:
+        if abs(float(ours) - float(theirs)) > 1e-9:
+            raise ConfigError(name, f"{ours:g} differs from the policy checkpoint's {theirs:g} ({what})",
+                              f"set {name} = {theirs:g}, or leave it at its default so the checkpoint's is used")
+
+
+def execution_for(runner: PolicyRunner, execution: ExecutionConfig) -> ExecutionConfig:
+    """The execution settings for `runner`: H, s and the action rate taken from the checkpoint where `execution`
+    leaves them at their defaults; a value set on purpose that disagrees is refused (check_chunk_contract)."""
+    default = ExecutionConfig()
+    derived = {}
+    for name, theirs in (("horizon", runner.horizon), ("block", runner.exec_steps),
+                         ("action_rate_hz", runner.action_rate_hz)):
+        if getattr(execution, name) == getattr(default, name):
+            derived[name] = type(getattr(default, name))(theirs)
+    lead = execution.request_lead_steps
+    if derived.get("block", execution.block) <= lead:
+        raise ConfigError("execution.request_lead_steps", f"{lead} is not below the checkpoint's block "
+                          f"s = {derived.get('block', execution.block)}", "use a smaller request_lead_steps")
+    try:
+        result = dataclasses.replace(execution, **derived)
+    except ConfigError as err:
+        raise ConfigError(err.field, f"{err.problem} (with the checkpoint's H={runner.horizon}, "
+                          f"s={runner.exec_steps}, {runner.action_rate_hz:g} Hz)", err.fix) from None
+    check_chunk_contract(runner, result)
+    return result
+
+
+class PolicyChunkSource:
+    """ChunkSource: next_chunk asks the runner (observation built here), feed_executed hands it the tap's block.
+
+    `step_limit` (action steps, the task's B) ends the episode: the query due at step >= B gets None. The runner
+    is reset with `instruction` (and `seed`, for the flow-matching noise) at construction: one source per episode.
+    """
+
+    def __init__(self, runner: PolicyRunner, instruction: str, observe: ObserveFn, execution: ExecutionConfig,
+                 step_limit: int | None = None, seed: int | None = None):
+        check_chunk_contract(runner, execution)
+        if step_limit is not None and step_limit < 1:
+            raise ConfigError("step_limit", f"must be >= 1 action step, got {step_limit}",
+                              "use the task's B from its demonstrations (demos.json)")
+        self.runner, self.instruction, self.observe = runner, instruction, observe
+        self.rate_hz, self.step_limit = execution.action_rate_hz, step_limit
+        runner.reset(instruction, seed)
+        self.chunks = 0
+        self.fed: list[tuple[np.ndarray, np.ndarray]] = []  # every block handed to the runner, as handed
+        self._outstanding = False
+
+    def next_chunk(self, state: RobotState, t: float) -> np.ndarray | None:
+        if self._outstanding:
+            raise LifecycleError("next_chunk() twice without feed_executed(): the executed-action tap must feed "
+                                 "each block before the next chunk is asked for")
+        if self.step_limit is not None and round(t * self.rate_hz) >= self.step_limit:
+            return None
+        world = self.observe(state)
+        obs = Observation(images=world.images, state=np.append(state.q, state.gripper).astype(np.float32),
+                          instruction=self.instruction, objects=world.objects)
+        chunk = self.runner.act(obs)
+        self._outstanding = True
+        self.chunks += 1
+        return chunk
+
+    def feed_executed(self, block: np.ndarray, mask: np.ndarray) -> None:
+        if not self._outstanding:
+            raise LifecycleError("feed_executed() without an outstanding chunk: one block per chunk")
+        self.runner.feed_executed(block, mask)
+        self.fed.append((block, mask))
+        self._outstanding = False

@@ -1,0 +1,65 @@
+"""The policy flags of `python -m stack.run` and `python -m stack.evaluate`: results printed, bad input named."""
+
+import re
+
+import pytest
+
+from stack.evaluate import main as evaluate_main
+from stack.run import main as run_main
+
+
+def test_evaluate_prints_both_policies_rates_and_scores(toy_checkpoint, tmp_path, capsys):
+    out = tmp_path / "outcomes.json"
+    assert evaluate_main(["--checkpoint", str(toy_checkpoint()), "--episodes", "2", "--step-limit", "15",
+                          "--quiet", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "R3: 2 seeds (1000..1001) per policy, step limit B = 15 action steps" in text
+    for name in ("ActMem", "base (memoryless)"):
+        assert re.search(rf"^{re.escape(name)} +\d/2 \(\d+%\) +\d\.\d{{3}}  0:\d", text, re.M), text
+    assert '"seed": 1001' in out.read_text() and '"step_limit": 15' in out.read_text()
+
+
+def test_evaluate_base_only_and_the_step_limit_from_demos_json(toy_checkpoint, tmp_path, capsys):
+    (tmp_path / "demos.json").write_text('{"task": "R3", "step_limit": 12}')
+    assert evaluate_main(["--checkpoint", str(toy_checkpoint(plugin=False)), "--episodes", "1", "--base-only",
+                          "--demos", str(tmp_path), "--seed", "7", "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "(7..7) per policy, step limit B = 12" in text and "base (memoryless)" in text and "ActMem" not in text
+
+
+@pytest.mark.parametrize("command", [run_main, evaluate_main])
+def test_a_missing_or_corrupt_checkpoint_is_a_clear_error(command, tmp_path, capsys):
+    assert command(["--checkpoint", str(tmp_path / "nope.pt"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "policy.checkpoint" in err and "no such checkpoint file" in err and "policies.train" in err
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(b"\x80\x02 not a checkpoint at all" * 10)
+    assert command(["--checkpoint", str(corrupt), "--quiet"]) == 2
+    assert "not a readable policy checkpoint" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--robot", "nova", "--source", "policy"], "controller gives no object poses"),
+    (["--source", "scripted", "--task", "R1"], "policy.task: the scripted motion runs no task"),
+    (["--task", "R33"], "did you mean 'R3'"),
+    (["--task", "T1"], "no checkpoint ships for task 'T1'"),
+    (["--step-limit", "-1"], "policy.step_limit"),
+])
+def test_bad_policy_flags_name_the_problem(args, expected, capsys):
+    assert run_main([*args, "--no-log"]) == 2
+    assert expected in capsys.readouterr().err
+
+
+def test_a_checkpoint_for_another_task_or_without_a_plug_in_is_refused(toy_checkpoint, tmp_path, capsys):
+    other = toy_checkpoint("t1.pt", meta={"task": "T1", "step_limit": 20})
+    assert run_main(["--checkpoint", str(other), "--no-log"]) == 2
+    assert "trained on task 'T1', not 'R3'" in capsys.readouterr().err
+    base = toy_checkpoint("base.pt", plugin=False)
+    assert run_main(["--checkpoint", str(base), "--no-log"]) == 2
+    err = capsys.readouterr().err
+    assert "holds only a base" in err and "--base-only" in err
+    path = tmp_path / "run.toml"
+    path.write_text("[execution]\nhorizon = 16\nblock = 8\n")
+    assert run_main(["--checkpoint", str(toy_checkpoint("h8.pt", horizon=8, exec_steps=4)), "--config", str(path),
+                     "--no-log"]) == 2
+    assert "execution.horizon: 16 differs from the policy checkpoint's 8" in capsys.readouterr().err
