@@ -18,9 +18,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drivers.base import RobotState
-from policies import Observation, PolicyRunner
-from stack.errors import ConfigError, LifecycleError
+from policies import Observation, PolicyError, PolicyRunner
+from stack.errors import ConfigError, LifecycleError, StackError
 from stack.execution.config import ExecutionConfig
+
+
+class PolicySourceError(StackError, RuntimeError):
+    """The policy refused an observation, a block or the call order; the stack's form of a policies.PolicyError."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,7 +86,10 @@ class PolicyChunkSource:
                               "use the task's B from its demonstrations (demos.json)")
         self.runner, self.instruction, self.observe = runner, instruction, observe
         self.rate_hz, self.step_limit = execution.action_rate_hz, step_limit
-        runner.reset(instruction, seed)
+        try:
+            runner.reset(instruction, seed)
+        except PolicyError as err:
+            raise PolicySourceError(f"the policy cannot start the episode: {err}") from err
         self.chunks = 0
         self.fed: list[tuple[np.ndarray, np.ndarray]] = []  # every block handed to the runner, as handed
         self._outstanding = False
@@ -94,9 +101,12 @@ class PolicyChunkSource:
         if self.step_limit is not None and round(t * self.rate_hz) >= self.step_limit:
             return None
         world = self.observe(state)
-        obs = Observation(images=world.images, state=np.append(state.q, state.gripper).astype(np.float32),
-                          instruction=self.instruction, objects=world.objects)
-        chunk = self.runner.act(obs)
+        try:
+            obs = Observation(images=world.images, state=np.append(state.q, state.gripper).astype(np.float32),
+                              instruction=self.instruction, objects=world.objects)
+            chunk = self.runner.act(obs)
+        except PolicyError as err:
+            raise PolicySourceError(f"the policy refused the query at t = {t:.3f} s: {err}") from err
         self._outstanding = True
         self.chunks += 1
         return chunk
@@ -104,6 +114,9 @@ class PolicyChunkSource:
     def feed_executed(self, block: np.ndarray, mask: np.ndarray) -> None:
         if not self._outstanding:
             raise LifecycleError("feed_executed() without an outstanding chunk: one block per chunk")
-        self.runner.feed_executed(block, mask)
+        try:
+            self.runner.feed_executed(block, mask)
+        except PolicyError as err:
+            raise PolicySourceError(f"the policy refused the executed block: {err}") from err
         self.fed.append((block, mask))
         self._outstanding = False

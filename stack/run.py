@@ -18,6 +18,7 @@ import signal
 import sys
 import threading
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,7 +26,6 @@ from drivers.base import Driver
 from logs.metadata import EpisodeInfo, new_log_path
 from logs.recorder import Recorder
 from logs.taps import RecordedChunkSource
-from policies import PolicyError
 from safety.supervisor import SafetySupervisor
 from stack.config import RunConfig
 from stack.description import ARM_NAMES, ArmSpec, arm_spec
@@ -36,10 +36,12 @@ from stack.execution.feeds import InlineChunkFeed, ThreadedChunkFeed
 from stack.execution.scripted import ScriptedChunkSource
 from stack.execution.tap import ExecutedActionTap
 from stack.motion import demo_waypoints
-from stack.policy_episode import PolicyEpisode
-from stack.policy_setup import LoadedPolicy, pin_policy_threads
 from stack.settings import from_dict, load_toml
 from stack.summary import EpisodeResult, _safety_summary, summarize  # noqa: F401 (_safety_summary: tests)
+
+if TYPE_CHECKING:  # the policy modules import torch: only a policy episode loads them (--robot nova starts fast)
+    from stack.policy_episode import PolicyEpisode
+    from stack.policy_setup import LoadedPolicy
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -128,7 +130,11 @@ def run_episode(config: RunConfig, policy: LoadedPolicy | None = None) -> Episod
 
     arm = arm_spec(config.arm)
     period = 1.0 / config.loop.servo_rate_hz
-    scene = PolicyEpisode(config, policy) if config.source == "policy" else None
+    scene = None
+    if config.source == "policy":
+        from stack.policy_episode import PolicyEpisode
+
+        scene = PolicyEpisode(config, policy)
     if scene is not None:  # the chunk contract is the checkpoint's
         config = dataclasses.replace(config, execution=scene.execution)
     driver, clock, twin = build_robot(config, arm, scene)
@@ -259,12 +265,14 @@ def main(argv: list[str] | None = None) -> int:
     try:
         config = config_from_args(args)
         if config.source == "policy":
+            from stack.policy_setup import pin_policy_threads
+
             pin_policy_threads()
         result = run_episode(config)
     except ConfigError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except (StackError, PolicyError) as err:
+    except StackError as err:
         print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
         return 1
     text = summarize(config, result)

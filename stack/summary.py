@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -11,7 +12,9 @@ from safety.supervisor import SafetySupervisor
 from stack.config import RunConfig
 from stack.execution.stats import ExecutionStats
 from stack.loop import LoopReport
-from stack.policy_episode import TaskOutcome
+
+if TYPE_CHECKING:
+    from stack.policy_episode import TaskOutcome
 
 
 @dataclass

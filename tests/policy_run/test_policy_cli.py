@@ -63,3 +63,18 @@ def test_a_checkpoint_for_another_task_or_without_a_plug_in_is_refused(toy_check
     assert run_main(["--checkpoint", str(toy_checkpoint("h8.pt", horizon=8, exec_steps=4)), "--config", str(path),
                      "--no-log"]) == 2
     assert "execution.horizon: 16 differs from the policy checkpoint's 8" in capsys.readouterr().err
+
+
+def test_a_policy_that_refuses_the_task_is_a_stack_error(toy_checkpoint, capsys):
+    short = toy_checkpoint("short.pt", max_text_tokens=8)  # the R3 instruction has 11 words and marks
+    assert run_main(["--checkpoint", str(short), "--no-log", "--no-cameras"]) == 1
+    err = capsys.readouterr().err
+    assert "PolicySourceError: the policy cannot start the episode" in err and "max_text_tokens is 8" in err
+
+
+def test_evaluate_help_lists_its_flags():
+    from stack.evaluate import build_parser
+
+    text = build_parser().format_help()
+    for flag in ("--task", "--episodes", "--checkpoint", "--base-only", "--seed", "--step-limit", "--demos", "--json"):
+        assert flag in text
