@@ -2,9 +2,9 @@
 tasks from seeded resets, what they record is what the executed-action tap feeds back, the task judges reject a
 physical rollout with one repetition too many or too few, and the repeated stages really are aliased.
 
-Full rollouts here: R1, R2 and R3 (with cameras), T7, three wrong R3 scripts and one wrong T1 script; T1's expert
-records a demonstration in test_task_demos.py. R4, T3, T5 and T6 run the same bowl-cycle script with more cycles;
-`python benchmarks/bench_tasks.py` runs every expert on several seeds (docs/tasks.md has the figures).
+Full rollouts here: every expert (R1, R2 and R3 with cameras, R4, T3, T5, T6, T7), three wrong R3 scripts and one
+wrong T1 script; T1's expert records a demonstration in test_task_demos.py. `python benchmarks/bench_tasks.py` runs
+every expert on several seeds (docs/tasks.md has the figures).
 """
 
 import numpy as np
@@ -51,7 +51,8 @@ def test_the_r3_expert_presses_three_times_then_moves_aside(r3):
     assert r3.images["head"].shape == (r3.length, 36, 48, 3) and r3.images["wrist"].shape == (r3.length, 36, 48, 3)
 
 
-@pytest.mark.parametrize("task,seed", [("R1", 1), ("T7", 4)])  # T1: test_task_demos.py records one
+# T1: test_task_demos.py records one; R2 and R3 have tests of their own below.
+@pytest.mark.parametrize("task,seed", [("R1", 1), ("R4", 2), ("T3", 3), ("T5", 5), ("T6", 6), ("T7", 4)])
 def test_experts_solve_their_tasks_from_seeded_resets(task, seed):
     _assert_solved(run_expert(task, seed))
 
