@@ -12,6 +12,7 @@ The chunk contract (H, s, action rate) is the checkpoint's: a mismatched Executi
 from __future__ import annotations
 
 import dataclasses
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -91,6 +92,7 @@ class PolicyChunkSource:
         except PolicyError as err:
             raise PolicySourceError(f"the policy cannot start the episode: {err}") from err
         self.chunks = 0
+        self.query_s: list[float] = []  # wall time of each query (observation + act), for the summary
         self.fed: list[tuple[np.ndarray, np.ndarray]] = []  # every block handed to the runner, as handed
         self._outstanding = False
 
@@ -100,6 +102,7 @@ class PolicyChunkSource:
                                  "each block before the next chunk is asked for")
         if self.step_limit is not None and round(t * self.rate_hz) >= self.step_limit:
             return None
+        start = time.perf_counter()
         world = self.observe(state)
         try:
             obs = Observation(images=world.images, state=np.append(state.q, state.gripper).astype(np.float32),
@@ -109,6 +112,7 @@ class PolicyChunkSource:
             raise PolicySourceError(f"the policy refused the query at t = {t:.3f} s: {err}") from err
         self._outstanding = True
         self.chunks += 1
+        self.query_s.append(time.perf_counter() - start)
         return chunk
 
     def feed_executed(self, block: np.ndarray, mask: np.ndarray) -> None:

@@ -45,6 +45,13 @@ def summarize(config: RunConfig, result: EpisodeResult) -> str:
     ]
     if result.task is not None:
         lines[1:1] = [f"policy: {result.policy}", result.task.describe()]
+    queries = getattr(result.source, "query_s", None)
+    if queries:
+        where = ("inline on the servo thread in simulated time: the ticks that query show as overruns above, and the "
+                 "twin waits for them" if config.robot == "sim" else "on a worker thread")
+        lines.insert(lines.index(f"servo loop: {r.timing.describe()}") + 1,
+                     f"policy queries: {len(queries)}, p50 {np.median(queries) * 1e3:.1f} ms, max "
+                     f"{max(queries) * 1e3:.1f} ms, {where}")
     if result.execution is not None:
         lines.append(f"execution: {result.execution.describe()}")
     if result.camera_frames:

@@ -21,6 +21,9 @@ def test_main_job_runs_headless_and_summarises(tmp_path):
     assert re.search(r"^task R3 seed 0 \(ActMem\): (success|failed \(.+\)), score \d/4, events \[", result.stdout,
                      re.M), result.stdout
     assert "servo loop:" in result.stdout and "missed ticks" in result.stdout
+    queries = re.search(r"^policy queries: (\d+), p50 [\d.]+ ms, max [\d.]+ ms, inline", result.stdout, re.M)
+    chunks = re.search(r"^execution: (\d+) chunks", result.stdout, re.M)
+    assert queries and chunks and queries.group(1) == chunks.group(1)  # every chunk was one timed query
     assert "cameras:" in result.stdout and "safety: normal" in result.stdout
 
 
