@@ -182,14 +182,12 @@ def load_episode(path: Path | str) -> Episode:
 
 def derive_steps(ticks: Ticks, action_rate_hz: float) -> Steps:
     """Action steps from the ticks alone, by the recorder's rule: step k covers loop time [k/rate, (k+1)/rate);
-    its executed action is the approved target of its last tick, stamped at its first tick."""
+    its executed action is the approved target of its first tick (the tick it is due), stamped there."""
     index = np.floor(ticks.t * action_rate_hz + 1e-6).astype(np.int64)
     if len(index) == 0:
         return Steps(np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 7)), np.zeros(0, bool))
-    change = np.flatnonzero(np.diff(index)) + 1
-    first = np.concatenate([[0], change])
-    last = np.concatenate([change - 1, [len(index) - 1]])
-    return Steps(index[first], ticks.stamp_ns[first], ticks.approved[last], np.ones(len(first), bool))
+    first = np.concatenate([[0], np.flatnonzero(np.diff(index)) + 1])
+    return Steps(index[first], ticks.stamp_ns[first], ticks.approved[first], np.ones(len(first), bool))
 
 
 def hold_indices(sample_stamps: np.ndarray, query_stamps: np.ndarray) -> np.ndarray:

@@ -159,7 +159,7 @@ class Recorder:
         self._frame_ids = [i for i, _ in bodies]
         self._frames = [name for _, name in bodies]
         self._next_tf_t = 0.0
-        self._step = None  # (index, start stamp, last approved target) of the action step being derived
+        self._step: int | None = None  # the last action step whose executed action was derived
         self._open = True
         self._thread = threading.Thread(target=self._write_loop, name=f"recorder:{self.path.name}", daemon=True)
         self._thread.start()
@@ -173,8 +173,6 @@ class Recorder:
         self._wake.set()
         self._thread.join()
         try:
-            if self._step is not None:
-                self._emit_step(time.time_ns())
             summary = {"dropped": str(self.stats.dropped), "messages": str(self.stats.total)}
             summary.update({k: str(v) for k, v in (outcome or {}).items()})
             self._writer.add_metadata("outcome", summary)
@@ -281,17 +279,12 @@ class Recorder:
             self._derive_step(wall_ns, record)
 
     def _derive_step(self, wall_ns: int, record: TickRecord) -> None:
-        """Action step k covers loop time [k/rate, (k+1)/rate): its executed action is the approved target of its
-        last tick, stamped at its first tick (the observation time)."""
+        """Action step k covers loop time [k/rate, (k+1)/rate): its executed action is the approved target sent at
+        its first tick, the tick the step is due, stamped there (the executed-action tap's definition)."""
         step = int(np.floor(record.t * self.config.action_rate_hz + 1e-6))
-        if self._step is not None and step != self._step[0]:
-            self._emit_step(wall_ns)
-        if self._step is None:
-            self._step = [step, record.state.stamp_ns, None]
-        self._step[2] = np.append(record.approved.q, record.approved.gripper)
-
-    def _emit_step(self, wall_ns: int) -> None:
-        step, stamp, action = self._step
-        self._step = None
+        if step == self._step:
+            return
+        self._step = step
+        stamp, action = record.state.stamp_ns, np.append(record.approved.q, record.approved.gripper)
         self._add(schemas.EXECUTED, wall_ns, stamp, encode.as_json(
             {"stamp_ns": int(stamp), "step": step, "action": action.tolist(), "valid": True}))

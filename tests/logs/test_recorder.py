@@ -102,7 +102,7 @@ def test_link_transforms_are_the_kinematics_of_the_measured_state(recorded):
 
 
 @pytest.mark.parametrize("rate", [20.0, 25.0, 7.5])
-def test_executed_action_per_step_is_the_last_approved_target_of_the_step(tmp_path, rate, record):
+def test_executed_action_per_step_is_the_approved_target_of_its_first_tick(tmp_path, rate, record):
     stats, records, _ = record(tmp_path / "e.mcap", ticks=100, config=LogConfig(action_rate_hz=rate))
     executed = [d for _, d in _decoded(tmp_path / "e.mcap", schemas.EXECUTED)]
     steps = {}
@@ -111,7 +111,7 @@ def test_executed_action_per_step_is_the_last_approved_target_of_the_step(tmp_pa
     assert [e["step"] for e in executed] == sorted(steps)
     for e in executed:
         ticks = steps[e["step"]]
-        np.testing.assert_array_equal(e["action"], np.append(ticks[-1].approved.q, ticks[-1].approved.gripper))
+        np.testing.assert_array_equal(e["action"], np.append(ticks[0].approved.q, ticks[0].approved.gripper))
         assert e["stamp_ns"] == ticks[0].state.stamp_ns and e["valid"]
 
 
