@@ -75,7 +75,7 @@ def _overrides(args: argparse.Namespace, names: dict[str, str]) -> dict:
 
 
 def dataset_meta(data: str | Path) -> dict:
-    """task, instruction, step_limit and action_rate_hz from the set's demos.json, if there is one."""
+    """task, arm, instruction, step_limit and action_rate_hz from the set's demos.json, if there is one."""
     path = Path(data)
     for folder in (path, path.parent) if path.is_dir() else (path.parent, path.parent.parent):
         if (folder / "demos.json").is_file():
@@ -83,7 +83,7 @@ def dataset_meta(data: str | Path) -> dict:
                 demos = json.loads((folder / "demos.json").read_text())
             except (OSError, ValueError) as err:
                 raise PolicyError(f"{folder / 'demos.json'}: not readable JSON ({err})") from None
-            return {k: demos[k] for k in ("task", "instruction", "step_limit", "action_rate_hz") if k in demos}
+            return {k: demos[k] for k in ("task", "arm", "instruction", "step_limit", "action_rate_hz") if k in demos}
     return {}
 
 

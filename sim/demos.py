@@ -197,6 +197,7 @@ def generate(args: argparse.Namespace) -> dict:
     lengths = [r.length for r in kept]
     summary = {
         "task": args.task,
+        "arm": args.arm,
         "instruction": _instruction(args.task),
         "episodes": len(kept),
         "requested": args.episodes,

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from stack.config import RunConfig
 from stack.description import ArmSpec
 from stack.execution.config import ExecutionConfig
-from stack.policy_setup import LoadedPolicy, check_instruction, load_policy
+from stack.policy_setup import LoadedPolicy, check_arm, check_instruction, load_policy
 from stack.policy_source import PolicyChunkSource, execution_for
 
 
@@ -67,6 +67,7 @@ class PolicyEpisode:
         self.policy = policy or load_policy(config.policy.checkpoint, config.task, base_only=config.policy.base_only,
                                             seed=config.seed)
         check_instruction(self.policy, self.spec.instruction)
+        check_arm(self.policy, config.arm)
         self.execution: ExecutionConfig = execution_for(self.policy.runner, config.execution)
         self.step_limit = self.policy.step_limit(config.policy.step_limit)
         self.seed = config.seed

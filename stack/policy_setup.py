@@ -96,3 +96,12 @@ def check_instruction(policy: LoadedPolicy, instruction: str) -> None:
     if trained is not None and trained != instruction:
         raise ConfigError("policy.checkpoint", f"{policy.path} was trained with the instruction {trained!r}, the "
                           f"task now says {instruction!r}", "retrain on demonstrations of the current task")
+
+
+def check_arm(policy: LoadedPolicy, arm: str) -> None:
+    """Joint-space actions only mean something on the arm they were recorded on (Nova 5 and Nova 2 differ)."""
+    trained = policy.meta.get("arm")
+    if trained is not None and trained != arm:
+        raise ConfigError("arm", f"{policy.path} was trained on {trained} demonstrations, not {arm}: its joint "
+                          "targets would put another arm somewhere else", f"pass --arm {trained}, or a checkpoint "
+                          f"trained on {arm} demonstrations (python -m sim.demos --arm {arm})")

@@ -65,6 +65,14 @@ def test_a_checkpoint_for_another_task_or_without_a_plug_in_is_refused(toy_check
     assert "execution.horizon: 16 differs from the policy checkpoint's 8" in capsys.readouterr().err
 
 
+def test_a_checkpoint_from_another_arm_is_refused_naming_both(toy_checkpoint, capsys):
+    nova5 = toy_checkpoint("nova5.pt", meta={"task": "R3", "arm": "nova5", "step_limit": 20})
+    assert run_main(["--checkpoint", str(nova5), "--arm", "nova2", "--no-log", "--no-cameras"]) == 2
+    err = capsys.readouterr().err
+    assert "arm:" in err and "trained on nova5 demonstrations, not nova2" in err and "--arm nova5" in err
+    assert run_main(["--checkpoint", str(nova5), "--arm", "nova5", "--no-log", "--no-cameras"]) == 0
+
+
 def test_a_policy_that_refuses_the_task_is_a_stack_error(toy_checkpoint, capsys):
     short = toy_checkpoint("short.pt", max_text_tokens=8)  # the R3 instruction has 11 words and marks
     assert run_main(["--checkpoint", str(short), "--no-log", "--no-cameras"]) == 1

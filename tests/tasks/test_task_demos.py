@@ -41,7 +41,7 @@ def test_a_toy_set_from_parallel_workers_equals_inline_rollouts(tmp_path):
     assert main(["--task", "R3", "--episodes", "2", "--out", str(out), "--workers", "2", "--no-cameras",
                  "--seed", "5", "--quiet"]) == 0
     summary = json.loads((out / "demos.json").read_text())
-    assert summary["seeds"] == [5, 6] and summary["failed"] == []
+    assert summary["seeds"] == [5, 6] and summary["failed"] == [] and summary["arm"] == "nova5"
     assert summary["step_limit"] == step_limit(summary["lengths"])
     dataset = Dataset(out)
     assert len(dataset) == 2 and all(e.success and e.task == "R3" for e in dataset.entries)
