@@ -10,6 +10,8 @@ that much plus what was still queued; `logs.reader` recovers every complete chun
 from __future__ import annotations
 
 import collections
+import os
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -71,6 +73,17 @@ class _Output:
 _SAFETY_LEVELS = {"protective_stop": "error", "estop": "error", "reduced_speed": "warning", "policy_stale": "warning"}
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+
+
+def _lower_this_thread_priority(nice: int) -> None:
+    """Make the calling thread `nice` steps nicer than it is. The writer yields the interpreter lock after every
+    item, so what is left between it and the servo thread is the CPU itself: on 2 busy cores (cameras, encoding)
+    the servo thread's lateness p99 went from ~1.4 to ~0.7 ms with the writer at +10. Linux applies
+    setpriority(PRIO_PROCESS, tid) to one thread; elsewhere it would renice the whole process, so it is skipped."""
+    if nice <= 0 or not sys.platform.startswith("linux"):
+        return
+    tid = threading.get_native_id()
+    os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + nice))
 
 
 class Recorder:
@@ -191,6 +204,7 @@ class Recorder:
 
     # --- writer thread -----------------------------------------------------------------------------------------
     def _write_loop(self) -> None:
+        _lower_this_thread_priority(self.config.writer_nice)
         cpu_start = time.thread_time()
         try:
             self._drain_until_closed()

@@ -2,6 +2,7 @@
 
 import json
 import os
+import sys
 import threading
 import time
 
@@ -184,6 +185,23 @@ def test_a_stalled_writer_never_blocks_the_servo_thread_and_drops_are_counted(tm
         os.close(read_end)
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread niceness is Linux's")
+@pytest.mark.parametrize("nice", [0, 7])
+def test_the_writer_thread_alone_runs_nicer_than_the_servo_thread(tmp_path, nice):
+    own = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    recorder = Recorder(tmp_path / "n.mcap", arm_spec("nova5"), EpisodeInfo("sim", "nova5", 125.0),
+                        LogConfig(writer_nice=nice)).start()
+    try:
+        deadline = time.monotonic() + 5.0
+        writer = recorder._thread.native_id
+        while os.getpriority(os.PRIO_PROCESS, writer) == own and nice and time.monotonic() < deadline:
+            time.sleep(0.01)  # the writer renices itself as it starts
+        assert os.getpriority(os.PRIO_PROCESS, writer) == min(19, own + nice)
+        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == own  # the caller (servo) untouched
+    finally:
+        recorder.close()
+
+
 def _drain(fd, out):
     import select
 
@@ -208,3 +226,5 @@ def test_bad_log_level_and_bad_config_name_the_field(tmp_path):
         from_dict(LogConfig, {"flush_period_s": 5.0})
     with pytest.raises(ConfigError, match="log.queue_size"):
         LogConfig(queue_size=1)
+    with pytest.raises(ConfigError, match=r"log.writer_nice: must be in \[0, 19\], got -5"):
+        LogConfig(writer_nice=-5)  # negative niceness would need privileges and outrank the servo thread
