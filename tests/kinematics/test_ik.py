@@ -99,6 +99,33 @@ def test_one_step_respects_the_velocity_limit():
     assert np.abs(q - ARM.home).max() > 0.5 * ARM.v_max[0] * dt  # and it does move toward the target
 
 
+UNSEEDED = InverseKinematics(ARM, IKConfig(seed_iterations=0))  # mink alone, from the guess
+
+
+@pytest.mark.parametrize("start_spread", [0.05, None], ids=["warm", "cold-from-home"])
+def test_the_newton_seed_saves_mink_steps_without_changing_what_is_solved(start_spread):
+    rng = np.random.default_rng(7)
+    saved = 0
+    for _ in range(24):
+        goal = ARM.home + rng.uniform(-0.7, 0.7, 6)
+        target = FK.transform(goal, "tcp")
+        guess = ARM.home if start_spread is None else goal + rng.uniform(-start_spread, start_spread, 6)
+        try:
+            plain = UNSEEDED.solve(target, guess)
+        except KinematicsError:
+            with pytest.raises(KinematicsError):  # what mink alone refuses stays refused
+                IK.solve(target, guess)
+            continue
+        seeded = IK.solve(target, guess)
+        assert seeded.iterations >= 1  # a mink step under the limits confirmed the seed
+        assert max(pose_error(seeded.q, target)) <= 1e-3 and clearance(seeded.q) >= 0.0
+        assert np.all(seeded.q >= ARM.q_min) and np.all(seeded.q <= ARM.q_max)
+        if start_spread is not None:  # near the answer: the same solution, not another branch
+            assert np.abs(seeded.q - plain.q).max() < 0.02
+        saved += seeded.iterations < plain.iterations
+    assert saved >= 12
+
+
 def test_bad_targets_and_settings_name_the_problem():
     with pytest.raises(KinematicsError, match="4x4"):
         IK.solve(np.eye(3), ARM.home)
@@ -106,3 +133,5 @@ def test_bad_targets_and_settings_name_the_problem():
         IKConfig(position_tolerance=0.0)
     with pytest.raises(ConfigError, match="ik.frame"):
         InverseKinematics(ARM, frame="elbow")
+    with pytest.raises(ConfigError, match="ik.seed_iterations"):
+        IKConfig(seed_iterations=-1)
