@@ -26,25 +26,13 @@ from tqdm import tqdm  # noqa: E402
 from logs.metadata import EpisodeInfo  # noqa: E402
 from logs.recorder import LogConfig, Recorder  # noqa: E402
 from safety.supervisor import SafetySupervisor  # noqa: E402
+from sim.clock import RealTimeTwinClock  # noqa: E402
 from sim.render import CameraRig  # noqa: E402
 from sim.twin import Twin  # noqa: E402
 from sim.twin_driver import TwinDriver  # noqa: E402
-from stack.clock import WallClock  # noqa: E402
 from stack.description import arm_spec  # noqa: E402
 from stack.loop import ControlLoop  # noqa: E402
 from stack.proposal import Proposal  # noqa: E402
-
-
-class RealTimeTwinClock(WallClock):
-    """Wall-clock pacing as on hardware; the twin's physics follows the wall clock."""
-
-    def __init__(self, twin):
-        super().__init__()
-        self.twin, self._sim0 = twin, twin.time
-
-    def sleep_until(self, t_ns):
-        super().sleep_until(t_ns)
-        self.twin.step_to(self._sim0 + t_ns / 1e9)
 
 
 class Sway:

@@ -11,26 +11,14 @@ import numpy as np
 from logs.metadata import EpisodeInfo
 from logs.recorder import Recorder
 from safety.supervisor import SafetySupervisor
+from sim.clock import RealTimeTwinClock
 from sim.cameras import TwinCameras
 from sim.render import CameraRig
 from sim.twin import Twin
 from sim.twin_driver import TwinDriver
-from stack.clock import WallClock
 from stack.description import arm_spec
 from stack.loop import ControlLoop
 from stack.proposal import Proposal
-
-
-class RealTimeTwinClock(WallClock):
-    """Paced by the wall clock, as on hardware; the twin's physics follows."""
-
-    def __init__(self, twin):
-        super().__init__()
-        self.twin, self._sim0 = twin, twin.time
-
-    def sleep_until(self, t_ns):
-        super().sleep_until(t_ns)
-        self.twin.step_to(self._sim0 + t_ns / 1e9)
 
 
 class Endless:
