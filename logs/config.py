@@ -23,7 +23,9 @@ class LogConfig:
     transforms_rate_hz: float = 25.0  # link poses for Foxglove's 3D panel; 0 turns them off
     action_rate_hz: float = 20.0  # derive the executed action per action step from the ticks; 0 when an executor taps
     compression: Literal["zstd", "lz4", "none"] = "zstd"
-    writer_nice: int = 10  # the writer thread's added niceness (Linux): on a busy CPU the servo thread runs first
+    # the writer thread's CPU priority (Linux; elsewhere "normal"): "idle" runs it only on CPU time nothing else wants
+    # (SCHED_IDLE), "low" renices it +10, "normal" leaves it at the servo thread's. docs/logs.md has the figures.
+    writer_priority: Literal["idle", "low", "normal"] = "idle"
 
 
     def __post_init__(self):
@@ -38,5 +40,3 @@ class LogConfig:
                 f"must be in [0, 1000] Hz, got {self.transforms_rate_hz}", "use 25, or 0 for none")
         require(0 <= self.action_rate_hz <= 1000, "log.action_rate_hz",
                 f"must be in [0, 1000] Hz, got {self.action_rate_hz}", "use 20, or 0 when an executor records")
-        require(0 <= self.writer_nice <= 19, "log.writer_nice", f"must be in [0, 19], got {self.writer_nice}",
-                "use 10, or 0 to leave the writer at the servo thread's priority")

@@ -75,15 +75,19 @@ _SAFETY_LEVELS = {"protective_stop": "error", "estop": "error", "reduced_speed":
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
 
-def _lower_this_thread_priority(nice: int) -> None:
-    """Make the calling thread `nice` steps nicer than it is. The writer yields the interpreter lock after every
-    item, so what is left between it and the servo thread is the CPU itself: on 2 busy cores (cameras, encoding)
-    the servo thread's lateness p99 went from ~1.4 to ~0.7 ms with the writer at +10. Linux applies
-    setpriority(PRIO_PROCESS, tid) to one thread; elsewhere it would renice the whole process, so it is skipped."""
-    if nice <= 0 or not sys.platform.startswith("linux"):
+def _lower_this_thread_priority(priority: str) -> None:
+    """Let the servo thread win the CPU over the calling (writer) thread. The writer yields the interpreter lock after
+    every item, so what is left between the two is the CPU itself: on 2 busy cores (cameras, encoding) recording
+    added ~1 ms to the servo's p99 lateness at normal priority, ~0.5 ms at nice +10 ("low") and ~0.2 ms under
+    SCHED_IDLE ("idle"), which still left the writer enough idle time to drop nothing. Linux applies both to one
+    thread; elsewhere they would change the whole process, so they are skipped."""
+    if priority == "normal" or not sys.platform.startswith("linux"):
         return
     tid = threading.get_native_id()
-    os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + nice))
+    if priority == "idle":
+        os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
+    else:
+        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + 10))
 
 
 class Recorder:
@@ -204,7 +208,7 @@ class Recorder:
 
     # --- writer thread -----------------------------------------------------------------------------------------
     def _write_loop(self) -> None:
-        _lower_this_thread_priority(self.config.writer_nice)
+        _lower_this_thread_priority(self.config.writer_priority)
         cpu_start = time.thread_time()
         try:
             self._drain_until_closed()

@@ -84,7 +84,10 @@ def record_demo(job: DemoJob) -> DemoResult:
     info = EpisodeInfo(robot="sim", arm=job.arm, servo_rate_hz=config.servo_rate_hz, task=job.task,
                        instruction=spec.instruction, action_rate_hz=config.execution.action_rate_hz, cameras=cameras,
                        config_json=json.dumps({"seed": job.seed, "rollout": asdict(config)}, default=str))
-    recorder = Recorder(job.log, _arm(job.arm), info, LogConfig(action_rate_hz=0.0, jpeg_quality=95))
+    # Simulated time: no servo timing to protect, and the workers keep every core busy, so the writer keeps its
+    # normal share of the CPU instead of waiting for idle time that never comes (docs/logs.md, writer priority).
+    recorder = Recorder(job.log, _arm(job.arm), info,
+                        LogConfig(action_rate_hz=0.0, jpeg_quality=95, writer_priority="normal"))
     recorder.start()
     try:
         rollout = run_expert(job.task, job.seed, config, recorder)

@@ -185,21 +185,28 @@ def test_a_stalled_writer_never_blocks_the_servo_thread_and_drops_are_counted(tm
         os.close(read_end)
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread niceness is Linux's")
-@pytest.mark.parametrize("nice", [0, 7])
-def test_the_writer_thread_alone_runs_nicer_than_the_servo_thread(tmp_path, nice):
-    own = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
-    recorder = Recorder(tmp_path / "n.mcap", arm_spec("nova5"), EpisodeInfo("sim", "nova5", 125.0),
-                        LogConfig(writer_nice=nice)).start()
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread scheduling is Linux's")
+@pytest.mark.parametrize("priority", ["idle", "low", "normal"])
+def test_the_writer_thread_alone_yields_the_cpu_to_the_servo_thread(tmp_path, priority):
+    me = threading.get_native_id()
+    own_policy, own_nice = os.sched_getscheduler(me), os.getpriority(os.PRIO_PROCESS, me)
+    recorder = Recorder(tmp_path / "p.mcap", arm_spec("nova5"), EpisodeInfo("sim", "nova5", 125.0),
+                        LogConfig(writer_priority=priority)).start()
     try:
-        deadline = time.monotonic() + 5.0
         writer = recorder._thread.native_id
-        while os.getpriority(os.PRIO_PROCESS, writer) == own and nice and time.monotonic() < deadline:
-            time.sleep(0.01)  # the writer renices itself as it starts
-        assert os.getpriority(os.PRIO_PROCESS, writer) == min(19, own + nice)
-        assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == own  # the caller (servo) untouched
+        expected = {"idle": (os.SCHED_IDLE, own_nice), "low": (own_policy, min(19, own_nice + 10)),
+                    "normal": (own_policy, own_nice)}[priority]
+        deadline = time.monotonic() + 5.0
+        seen = lambda: (os.sched_getscheduler(writer), os.getpriority(os.PRIO_PROCESS, writer))  # noqa: E731
+        while seen() != expected and time.monotonic() < deadline:
+            time.sleep(0.01)  # the writer sets its own priority as it starts
+        assert seen() == expected
+        assert (os.sched_getscheduler(me), os.getpriority(os.PRIO_PROCESS, me)) == (own_policy, own_nice)
+        for i in range(50):
+            recorder.log_event(i, "info", f"event {i}")
     finally:
-        recorder.close()
+        stats = recorder.close()
+    assert stats.dropped == 0 and stats.messages.get(schemas.LOG) == 50  # an idle-priority writer still writes
 
 
 def _drain(fd, out):
@@ -226,5 +233,5 @@ def test_bad_log_level_and_bad_config_name_the_field(tmp_path):
         from_dict(LogConfig, {"flush_period_s": 5.0})
     with pytest.raises(ConfigError, match="log.queue_size"):
         LogConfig(queue_size=1)
-    with pytest.raises(ConfigError, match=r"log.writer_nice: must be in \[0, 19\], got -5"):
-        LogConfig(writer_nice=-5)  # negative niceness would need privileges and outrank the servo thread
+    with pytest.raises(ConfigError, match="log.writer_priority"):
+        from_dict(LogConfig, {"writer_priority": "realtime"}, prefix="log")
