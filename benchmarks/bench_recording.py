@@ -23,6 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
+from logs import schemas  # noqa: E402
 from logs.metadata import EpisodeInfo  # noqa: E402
 from logs.recorder import LogConfig, Recorder  # noqa: E402
 from safety.supervisor import SafetySupervisor  # noqa: E402
@@ -133,7 +134,7 @@ def main(argv=None) -> int:
         size_mb = path.stat().st_size / 1e6
     load_after = os.getloadavg()
     b, r = base.timing, rec.timing
-    images = sum(v for k, v in stats.messages.items() if k.startswith("/camera/"))
+    images = sum(v for k, v in stats.messages.items() if schemas.camera_of(k) is not None)
     print(f"load average before {load_before[0]:.2f}, after {load_after[0]:.2f} (2 cores; others share them)")
     print(f"recorded {args.seconds:.0f} s: {rec.ticks} ticks at 125 Hz, {images} frames "
           f"({2 * args.width}x{args.height} total per pair at {args.fps:.0f} fps), {stats.total} messages, "

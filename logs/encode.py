@@ -10,6 +10,7 @@ import json
 
 import cv2
 import numpy as np
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
@@ -69,6 +70,22 @@ def decode_jpeg(data: bytes) -> np.ndarray:
 
 def compressed_image(stamp_ns: int, frame_id: str, data: bytes) -> bytes:
     return CompressedImage(timestamp=timestamp(stamp_ns), frame_id=frame_id, data=data, format="jpeg").SerializeToString()
+
+
+def pinhole(width: int, height: int, fovy: float) -> np.ndarray:
+    """3x3 intrinsics of an ideal rendered camera: square pixels, the principal point at the image centre, and the
+    vertical field of view `fovy` (rad) spanning the image height (MuJoCo's and OpenGL's projection)."""
+    f = 0.5 * height / np.tan(0.5 * fovy)
+    return np.array([[f, 0.0, 0.5 * width], [0.0, f, 0.5 * height], [0.0, 0.0, 1.0]])
+
+
+def camera_calibration(stamp_ns: int, frame_id: str, width: int, height: int, fovy: float) -> bytes:
+    """foxglove.CameraCalibration for a distortion-free rendered camera, in its optical frame."""
+    k = pinhole(width, height, fovy)
+    projection = np.hstack([k, np.zeros((3, 1))])
+    return CameraCalibration(timestamp=timestamp(stamp_ns), frame_id=frame_id, width=width, height=height,
+                             distortion_model="plumb_bob", D=[0.0] * 5, K=k.ravel().tolist(),
+                             R=np.eye(3).ravel().tolist(), P=projection.ravel().tolist()).SerializeToString()
 
 
 def log(stamp_ns: int, level: str, text: str, source: str) -> bytes:

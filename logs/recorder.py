@@ -73,6 +73,9 @@ class _Output:
 _SAFETY_LEVELS = {"protective_stop": "error", "estop": "error", "reduced_speed": "warning", "policy_stale": "warning"}
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+# A camera site's frame follows MuJoCo (looking along -z, y up); its optical frame (x right, y down, z forward, the
+# frame of image pixels and intrinsics) is the same frame turned half a turn about x.
+_OPTICAL = pin.SE3(np.diag([1.0, -1.0, -1.0]), np.zeros(3))
 
 
 def _lower_this_thread_priority(priority: str) -> None:
@@ -175,6 +178,8 @@ class Recorder:
             if self._model else []
         self._frame_ids = [i for i, _ in bodies]
         self._frames = [name for _, name in bodies]
+        self._cameras = [(self.arm.optical_frame(c), self._model.frame_id(self.arm.camera_frame(c)))
+                         for c in self.arm.cameras] if self._model else []
         self._next_tf_t = 0.0
         self._step: int | None = None  # the last action step whose executed action was derived
         self._open = True
@@ -255,10 +260,14 @@ class Recorder:
         elif kind == "frames":
             stamp, frames = item[2], item[3]
             for camera, image in frames.items():
-                topic = schemas.camera_topic(camera)
+                topic, calibration = schemas.camera_topic(camera), schemas.calibration_topic(camera)
                 self._channel(topic, schemas.image_schema())
+                self._channel(calibration, schemas.calibration_schema())
+                optical, (height, width) = self.arm.optical_frame(camera), image.shape[:2]
                 data = encode.jpeg(image, self.config.jpeg_quality)
-                self._add(topic, wall_ns, stamp, encode.compressed_image(stamp, self.arm.camera_frame(camera), data))
+                self._add(topic, wall_ns, stamp, encode.compressed_image(stamp, optical, data))
+                self._add(calibration, wall_ns, stamp, encode.camera_calibration(stamp, optical, width, height,
+                                                                                 self.arm.camera_fovy(camera)))
         elif kind == "chunk":
             stamp, step, chunk = item[2], item[3], item[4]
             self._add(schemas.CHUNK, wall_ns, stamp,
@@ -291,6 +300,9 @@ class Recorder:
             poses = []
             for name, fid in zip(self._frames, self._frame_ids):
                 placement = self._model.data.oMf[fid]
+                poses.append((name, placement.translation, pin.Quaternion(placement.rotation).coeffs()))
+            for name, fid in self._cameras:
+                placement = self._model.data.oMf[fid] * _OPTICAL
                 poses.append((name, placement.translation, pin.Quaternion(placement.rotation).coeffs()))
             self._add(schemas.TRANSFORMS, wall_ns, stamp, encode.transforms(stamp, "world", poses))
         if self.config.action_rate_hz > 0:

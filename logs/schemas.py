@@ -2,7 +2,9 @@
 
 Foxglove opens these files with no custom code: joint states (measured, approved, proposed) are
 `foxglove.JointStates`, camera frames `foxglove.CompressedImage` (JPEG), the arm's link poses
-`foxglove.FrameTransforms`, safety and stack events `foxglove.Log`. What Foxglove has no schema for (the servo tick
+`foxglove.FrameTransforms`, safety and stack events `foxglove.Log`. Each camera also gets
+`foxglove.CameraCalibration` beside its images, both in the camera's optical frame (x right, y down, z forward;
+published on /tf), so the 3D panel can project the images into the scene. What Foxglove has no schema for (the servo tick
 bookkeeping, policy chunks, executed actions) is JSON with a JSON Schema, which Foxglove also reads natively.
 """
 
@@ -11,6 +13,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
+from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.JointStates_pb2 import JointStates
@@ -31,6 +34,10 @@ OBJECTS = "/sim/objects"  # flat object poses (the low-dimensional observation),
 
 def camera_topic(camera: str) -> str:
     return f"/camera/{camera}/image"
+
+
+def calibration_topic(camera: str) -> str:
+    return f"/camera/{camera}/calibration"
 
 
 def camera_of(topic: str) -> str | None:
@@ -121,7 +128,7 @@ def json_spec(schema: dict) -> SchemaSpec:
 
 
 def topic_schemas() -> dict[str, SchemaSpec]:
-    """Every fixed topic and its schema (camera topics take `image_schema()`)."""
+    """Every fixed topic and its schema (camera topics take `image_schema()` and `calibration_schema()`)."""
     joints = protobuf_spec(JointStates)
     return {
         JOINT_STATES: joints,
@@ -138,3 +145,7 @@ def topic_schemas() -> dict[str, SchemaSpec]:
 
 def image_schema() -> SchemaSpec:
     return protobuf_spec(CompressedImage)
+
+
+def calibration_schema() -> SchemaSpec:
+    return protobuf_spec(CameraCalibration)

@@ -19,6 +19,7 @@ MODELS_DIR = Path(__file__).parent / "models"
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 7))
 GRIPPER_JOINTS = ("finger_left", "finger_right")
 CAMERAS = ("head", "wrist")
+CAMERA_FOVY_DEG = {"head": 55.0, "wrist": 75.0}  # vertical field of view; square pixels, centred principal point
 
 # Ready poses: tool pointing down, TCP about 0.3 m above the table in front of the arm (rad).
 _HOME_DEG = {"nova5": (0.0, 0.0, -110.0, 20.0, 90.0, 0.0), "nova2": (0.0, 0.0, -100.0, 10.0, 90.0, 0.0)}
@@ -50,7 +51,16 @@ class ArmSpec:
         return len(self.joint_names)
 
     def camera_frame(self, camera: str) -> str:
+        """The camera's site: MuJoCo's camera convention (looking along -z, y up)."""
         return f"{camera}_camera"
+
+    def optical_frame(self, camera: str) -> str:
+        """The camera's optical frame (x right, y down, z forward): what image pixels and intrinsics refer to."""
+        return f"{camera}_camera_optical"
+
+    def camera_fovy(self, camera: str) -> float:
+        """Vertical field of view (rad) of the rendered camera, as the MJCF declares it."""
+        return float(np.deg2rad(CAMERA_FOVY_DEG[camera]))
 
 
 def _frozen(values) -> np.ndarray:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from stack.description import facts
+from stack.description import CAMERA_FOVY_DEG, facts
 from stack.description.facts import ArmFacts
 
 MODELS_DIR = Path(__file__).parent / "models"
@@ -27,6 +27,7 @@ HEAD_CAMERA_TARGET = np.array([0.35, -0.12, 0.3])
 # The wrist camera, in the gripper frame (z = tool axis): beside the gripper body, looking past the fingertips.
 WRIST_CAMERA_POS = np.array([0.06, 0.0, 0.085])
 WRIST_CAMERA_TARGET = np.array([0.0, 0.0, 0.35])
+HEAD_FOVY, WRIST_FOVY = CAMERA_FOVY_DEG["head"], CAMERA_FOVY_DEG["wrist"]  # deg, the stack's single record
 
 
 def rpy_to_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
@@ -123,7 +124,7 @@ def gripper_xml(arm: ArmFacts, indent: str) -> list[str]:
         f'  <geom name="gripper_body" class="arm" type="box" pos="0 0 {g.GRIPPER_BODY_LENGTH / 2:.9g}" '
         f'size="0.035 0.055 {g.GRIPPER_BODY_LENGTH / 2:.9g}"/>',
         f'  <site name="tcp" pos="0 0 {g.TCP_OFFSET:.9g}" size="0.005" group="5"/>',
-        f'  <camera name="wrist" pos="{fmt(WRIST_CAMERA_POS)}" quat="{fmt(wrist_cam_quat)}" fovy="75"/>',
+        f'  <camera name="wrist" pos="{fmt(WRIST_CAMERA_POS)}" quat="{fmt(wrist_cam_quat)}" fovy="{WRIST_FOVY:g}"/>',
         f'  <site name="wrist_camera" pos="{fmt(WRIST_CAMERA_POS)}" quat="{fmt(wrist_cam_quat)}" size="0.004" group="5"/>',
     ]
     for side, sign in (("left", 1.0), ("right", -1.0)):
@@ -159,7 +160,7 @@ def arm_xml(arm: ArmFacts) -> str:
         '    <body name="base_link">',
         # The head camera is fixed to the base, on a mount body: Pinocchio makes no frames of the root body's sites.
         f'      <body name="head_camera_mount" pos="{fmt(HEAD_CAMERA_POS)}" quat="{fmt(head_quat)}">',
-        '        <camera name="head" fovy="55"/>',
+        f'        <camera name="head" fovy="{HEAD_FOVY:g}"/>',
         '        <site name="head_camera" size="0.004" group="5"/>',
         "      </body>",
         cylinder_inertial(arm.link_masses[0], np.zeros(3), np.array([0, 0, arm.joint_origins[0][0][2]]), arm.link_radii[0])

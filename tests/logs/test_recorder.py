@@ -6,7 +6,9 @@ import sys
 import threading
 import time
 
+import mujoco
 import numpy as np
+import pinocchio as pin
 import pytest
 from mcap.reader import make_reader
 
@@ -15,6 +17,7 @@ from logs.encode import decode_jpeg
 from logs.metadata import EpisodeInfo
 from logs.reader import LogReader
 from logs.recorder import LogConfig, Recorder
+from sim.twin import Twin
 from stack.description import arm_spec
 from stack.errors import ConfigError
 from stack.kinematics.model import ArmModel
@@ -52,10 +55,50 @@ def test_frames_are_jpeg_of_what_the_cameras_saw(recorded):
     images = _decoded(path, schemas.camera_topic("head"))
     assert len(images) == len(frames) > 0
     for (stamp, sent), (message, image) in zip(frames, images):
-        assert image.format == "jpeg" and image.frame_id == "head_camera" and message.publish_time_ns == stamp
+        assert image.format == "jpeg" and image.frame_id == "head_camera_optical" and message.publish_time_ns == stamp
         back = decode_jpeg(image.data)
         assert back.shape == sent["head"].shape
         assert np.abs(back.astype(int) - sent["head"].astype(int)).mean() < 4.0  # JPEG quality 90
+
+
+@pytest.mark.parametrize("camera", ["head", "wrist"])
+def test_logged_calibration_and_optical_frame_put_each_pixel_on_what_it_shows(recorded, camera):
+    """What Foxglove's 3D panel does with a log: a pixel's ray from the camera's optical-frame pose (/tf) through its
+    calibration. Checked against MuJoCo at the logged joint state: the geom each ray hits (mj_ray) must be the geom
+    MuJoCo's segmentation render shows at that pixel, over every pixel that shows the arm. A wrong frame convention
+    or intrinsics fails it (with the image rows flipped, 0-16 % of the rays agree)."""
+    path, _, _, _ = recorded
+    arm = arm_spec("nova5")
+    optical = arm.optical_frame(camera)
+    (_, calibration), *_ = _decoded(path, schemas.calibration_topic(camera))
+    assert calibration.frame_id == optical and calibration.distortion_model == "plumb_bob"
+    _, tf = _decoded(path, schemas.TRANSFORMS)[3]
+    pose = next(t for t in tf.transforms if t.child_frame_id == optical)
+    stamp = pose.timestamp.seconds * 10**9 + pose.timestamp.nanos
+    state = next(js for m, js in _decoded(path, schemas.JOINT_STATES) if m.publish_time_ns == stamp)
+    twin = Twin(arm)
+    twin.reset(np.array([j.position for j in state.joints[:6]]), state.joints[6].position)  # the logged state
+    width, height = calibration.width, calibration.height
+    with mujoco.Renderer(twin.model, height, width) as renderer:
+        renderer.enable_segmentation_rendering()
+        renderer.update_scene(twin.data, camera=camera)
+        segment = renderer.render()[:, :, 0]  # geom id per pixel (-1: background)
+
+    rotation = pin.Quaternion(pose.rotation.w, pose.rotation.x, pose.rotation.y, pose.rotation.z).matrix()
+    origin = np.array([pose.translation.x, pose.translation.y, pose.translation.z])
+    pixel_to_ray = rotation @ np.linalg.inv(np.array(calibration.K).reshape(3, 3))
+    arm_root = twin.model.body("base_link").id
+    visible_groups, hit = np.array([1, 1, 1, 0, 0, 0], dtype=np.uint8), np.zeros(1, dtype=np.int32)
+    shown = agree = 0
+    for row, column in zip(*np.nonzero(segment >= 0)):
+        geom = segment[row, column]
+        if twin.model.body_rootid[twin.model.geom_bodyid[geom]] != arm_root:
+            continue  # table and floor: large enough to agree by chance
+        ray = pixel_to_ray @ np.array([column + 0.5, row + 0.5, 1.0])
+        mujoco.mj_ray(twin.model, twin.data, origin, ray / np.linalg.norm(ray), visible_groups, 1, -1, hit)
+        shown, agree = shown + 1, agree + (hit[0] == geom)
+    assert shown >= 50
+    assert agree >= 0.95 * shown  # edge pixels may go either way
 
 
 def test_metadata_says_what_ran_and_how_it_ended(recorded):
@@ -179,7 +222,9 @@ def test_a_stalled_writer_never_blocks_the_servo_thread_and_drops_are_counted(tm
         stats = recorder.close()
         reader.join(timeout=30)
         assert stats.error is None
-        assert stats.total + stats.dropped == 4 + 2 * calls  # every item either written or counted as dropped
+        images = stats.messages[schemas.camera_topic("head")]
+        assert stats.messages[schemas.calibration_topic("head")] == images  # one calibration beside each image
+        assert images + stats.messages[schemas.LOG] + stats.dropped == 4 + 2 * calls  # every item written or counted
         assert elapsed < 5.0  # 800 enqueues against a stuck writer: one blocking call would hang here instead
     finally:
         os.close(read_end)
