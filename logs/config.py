@@ -27,7 +27,6 @@ class LogConfig:
     # (SCHED_IDLE), "low" renices it +10, "normal" leaves it at the servo thread's. docs/logs.md has the figures.
     writer_priority: Literal["idle", "low", "normal"] = "idle"
 
-
     def __post_init__(self):
         require(self.dir != "", "log.dir", "must not be empty", "use e.g. 'runs'")
         require(16 <= self.queue_size <= 1_000_000, "log.queue_size", f"must be in [16, 1e6], got {self.queue_size}",

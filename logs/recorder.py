@@ -81,8 +81,8 @@ _OPTICAL = pin.SE3(np.diag([1.0, -1.0, -1.0]), np.zeros(3))
 def _lower_this_thread_priority(priority: str) -> None:
     """Let the servo thread win the CPU over the calling (writer) thread. The writer yields the interpreter lock after
     every item, so what is left between the two is the CPU itself: on 2 busy cores (cameras, encoding) recording
-    added ~1 ms to the servo's p99 lateness at normal priority, ~0.5 ms at nice +10 ("low") and ~0.2 ms under
-    SCHED_IDLE ("idle"), which still left the writer enough idle time to drop nothing. Linux applies both to one
+    added ~1 ms to the servo's p99 lateness at normal priority, ~0.5 ms at nice +10 ("low") and at most ~0.1 ms
+    under SCHED_IDLE ("idle"), which still left the writer enough idle time to drop nothing. Linux applies both to one
     thread; elsewhere they would change the whole process, so they are skipped."""
     if priority == "normal" or not sys.platform.startswith("linux"):
         return

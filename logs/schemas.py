@@ -4,8 +4,9 @@ Foxglove opens these files with no custom code: joint states (measured, approved
 `foxglove.JointStates`, camera frames `foxglove.CompressedImage` (JPEG), the arm's link poses
 `foxglove.FrameTransforms`, safety and stack events `foxglove.Log`. Each camera also gets
 `foxglove.CameraCalibration` beside its images, both in the camera's optical frame (x right, y down, z forward;
-published on /tf), so the 3D panel can project the images into the scene. What Foxglove has no schema for (the servo tick
-bookkeeping, policy chunks, executed actions) is JSON with a JSON Schema, which Foxglove also reads natively.
+published on /tf), so the 3D panel can project the images into the scene. What Foxglove has no schema for (the
+servo tick bookkeeping, policy chunks, executed actions) is JSON with a JSON Schema, which Foxglove also reads
+natively.
 """
 
 from __future__ import annotations
