@@ -9,13 +9,12 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from logs.dataset import Dataset
 from logs.lerobot import export_lerobot
 from logs.reader import LogReader
-from stack.errors import ConfigError, StackError
+from stack.errors import StackError, exit_status
 
 
 def _size(text: str) -> tuple[int, int]:
@@ -81,12 +80,8 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "lerobot":
             out = export_lerobot(Dataset(args.dataset), args.out, args.image_size, args.codec)
             print(f"LeRobot v3.0 dataset -> {out}")
-    except ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
     except (StackError, OSError) as err:
-        print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
-        return 1
+        return exit_status(err)
     return 0
 
 

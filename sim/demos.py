@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from stack.errors import ConfigError, StackError
+from stack.errors import ConfigError, StackError, exit_status
 
 STEP_LIMIT_CAP = 600  # action steps (the paper's cap)
 STEP_LIMIT_ROUND = 20
@@ -235,8 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         _check(args)
         summary = generate(args)
     except ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return exit_status(err)
     lengths = summary["lengths"]
     print(f"{summary['task']}: {summary['episodes']}/{summary['requested']} demonstrations in {args.out} "
           f"({summary['robot_s']:.0f} s of robot time in {summary['wall_s']:.0f} s wall)")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 
 class StackError(Exception):
     """Root of every error the stack raises on purpose."""
@@ -39,3 +41,13 @@ class SafetyStop(StackError, RuntimeError):
 
 class KinematicsError(StackError, ValueError):
     """A kinematic request that cannot be met (for example an unreachable IK target)."""
+
+
+def exit_status(err: Exception) -> int:
+    """A command's answer to an error it caught: print it, and return 2 for a bad setting or input (the message
+    names the field and the fix) or 1 for anything else that went wrong."""
+    if isinstance(err, ConfigError):
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
+    return 1

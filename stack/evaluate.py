@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +19,7 @@ from tqdm import tqdm
 
 from policies import PolicyError
 from stack.config import PolicyRunConfig, RunConfig
-from stack.errors import ConfigError, StackError
+from stack.errors import ConfigError, StackError, exit_status
 from stack.policy_episode import TaskOutcome
 from stack.policy_setup import LoadedPolicy, load_policy, pin_policy_threads
 from stack.run import run_episode
@@ -125,12 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     pin_policy_threads()
     try:
         results = evaluate(args)
-    except ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
     except (StackError, PolicyError) as err:
-        print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
-        return 1
+        return exit_status(err)
     print(report(args, results))
     if args.json:
         rows = {name: [o.__dict__ if isinstance(o, TaskOutcome) else {"error": o} for o in got]

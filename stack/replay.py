@@ -24,7 +24,7 @@ from logs.recorder import LogConfig, Recorder
 from safety.supervisor import SafetyConfig, SafetySupervisor
 from stack.clock import WallClock
 from stack.description import ARM_NAMES, ArmSpec, arm_spec
-from stack.errors import ConfigError, StackError
+from stack.errors import ConfigError, StackError, exit_status
 from stack.loop import ControlLoop
 from stack.motion import ScriptedMotion, Waypoint
 from stack.proposal import Proposal
@@ -167,12 +167,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.tolerance < 0 or (args.gripper_tolerance is not None and args.gripper_tolerance < 0):
             raise ConfigError("--tolerance", "tolerances must be >= 0", "use e.g. --tolerance 0.01")
         result = replay(args)
-    except ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
     except StackError as err:
-        print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
-        return 1
+        return exit_status(err)
     c = result.comparison
     ok = c.within(args.tolerance, args.gripper_tolerance)
     verdict = "within" if ok else "BEYOND"

@@ -29,7 +29,7 @@ from logs.taps import RecordedChunkSource
 from safety.supervisor import SafetySupervisor
 from stack.config import RunConfig
 from stack.description import ARM_NAMES, ArmSpec, arm_spec
-from stack.errors import ConfigError, StackError
+from stack.errors import StackError, exit_status
 from stack.loop import Clock, ControlLoop
 from stack.execution.executor import ChunkExecutor
 from stack.execution.feeds import InlineChunkFeed, ThreadedChunkFeed
@@ -269,12 +269,8 @@ def main(argv: list[str] | None = None) -> int:
 
             pin_policy_threads()
         result = run_episode(config)
-    except ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
     except StackError as err:
-        print(f"error: {type(err).__name__}: {err}", file=sys.stderr)
-        return 1
+        return exit_status(err)
     text = summarize(config, result)
     print(text.splitlines()[0] if args.quiet else text)
     if result.report.stopped_by:

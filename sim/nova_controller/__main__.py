@@ -15,7 +15,7 @@ from pathlib import Path
 
 from sim.nova_controller.controller import ControllerConfig, NovaController
 from stack.description import ARM_NAMES
-from stack.errors import ConfigError
+from stack.errors import ConfigError, exit_status
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,8 +45,7 @@ def main(argv: list[str] | None = None) -> int:
                                   enable_s=args.enable_s, start_powered=not args.unpowered)
         controller = NovaController(config)
     except ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        return exit_status(err)
     except OSError as err:
         print(f"error: cannot listen on {args.host}: {err}; choose free ports (--dashboard-port/--feedback-port, "
               "0 = any)", file=sys.stderr)
