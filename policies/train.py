@@ -96,6 +96,12 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--max-text-tokens", type=int, metavar="N",
                    help="instruction words and marks the prefix holds (default: the preset's; small: 24, enough for "
                    "every task in the catalogue)")
+    g.add_argument("--image-side", type=int, metavar="PX",
+                   help="images: the square side the model resizes each camera frame to (default: the preset's; "
+                   "small: 64); the demonstrations' own frame size stays the image contract")
+    g.add_argument("--image-patch", type=int, metavar="PX",
+                   help="images: the encoder's stride, (side / patch)^2 tokens per camera (default: the preset's; "
+                   "small: 8)")
     g.add_argument("--object-slots", type=int, metavar="N",
                    help="lowdim: object poses padded to N slots with a presence mask (default: several tasks -> "
                    "their largest object count, one task -> its flat poses)")
@@ -194,7 +200,8 @@ def _train(args: argparse.Namespace, procs) -> int:
     start = time.monotonic()
     if args.stage == "base":
         fields = _overrides(args, {"horizon": "horizon", "exec_steps": "exec_steps", "num_steps": "num_steps",
-                                   "max_text_tokens": "max_text_tokens"})
+                                   "max_text_tokens": "max_text_tokens", "image_side": "image_size",
+                                   "image_patch": "image_patch"})
         cfg = base_preset(args.preset, obs_mode=args.obs_mode, **_object_fields(args, sets),
                           **_action_rate(args, data_meta), **fields)
         if args.obs_mode == "images":

@@ -188,3 +188,19 @@ def test_device_cuda_without_a_gpu_is_refused_naming_the_flag(tmp_path, capsys):
     assert train_main(["--data", str(data), "--stage", "base", "--save", str(tmp_path / "c.pt"), "--preset", "toy",
                        "--steps", "1", "--no-progress", "--device", "cuda"]) == 2
     assert "--device cuda: this torch sees no CUDA device" in capsys.readouterr().err
+
+
+def test_the_model_image_side_and_patch_are_flags_and_the_frames_stay_the_contract(tmp_path, capsys):
+    (tmp_path / "s" / "arrays").mkdir(parents=True)
+    for i, e in enumerate(aliased_dataset(3, seed=0, images=True, image_size=16)):
+        save_episode(tmp_path / "s" / "arrays" / f"episode_{i:06d}.npz", e)
+    save = tmp_path / "base.pt"
+    args = ["--data", str(tmp_path / "s" / "arrays"), "--stage", "base", "--obs-mode", "images", "--save", str(save),
+            "--preset", "toy", "--steps", "2", "--batch-size", "2", "--no-progress", "--val-fraction", "0"]
+    assert train_main(args + ["--image-side", "8", "--image-patch", "2"]) == 0
+    loaded = load_checkpoint(save)
+    assert (loaded.base.cfg.image_size, loaded.base.cfg.image_patch) == (8, 2)  # the model's view: the flags
+    assert loaded.base.cfg.tokens_per_camera == 16
+    assert loaded.meta["image_contract"]["width"] == 16  # the frames' own size: what a run must show it
+    assert train_main(args + ["--image-side", "10", "--image-patch", "4"]) == 2
+    assert "image_size (10) must be a multiple of image_patch (4)" in capsys.readouterr().err
