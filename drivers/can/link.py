@@ -2,7 +2,8 @@
 
 Receive callbacks run on the notifier thread and only store numbers; the servo thread publishes a complete set of
 TPDOs per SYNC (`sync`). Hot-path frames are packed with struct (one RPDO per node per tick) rather than through
-canopen's PDO objects: the mapping is fixed by the driver at connect, so the layout is known.
+canopen's PDO objects: the mapping is fixed by the driver at connect, so the layout is known; they go out as
+drivers.can.frame Frames (no generic deep copy per receiver on the virtual bus).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import can
 import canopen
 import numpy as np
 
-from drivers.can import cia402
+from drivers.can import cia402, frame
 from drivers.can.bus_log import CandumpLog
 from drivers.can.config import CanConfig
 from stack.core.errors import DriverFault
@@ -119,7 +120,7 @@ class CanLink:
 
     def _send(self, can_id: int, data: bytes) -> None:
         try:
-            self.network.send_message(can_id, data)
+            frame.send(self.network, can_id, data)
         except (can.CanError, RuntimeError) as err:
             self.bus_error = self.bus_error or f"CAN send of 0x{can_id:03X} failed ({err}): bus-off or link down"
             raise DriverFault(f"{self.bus_error}; check the cabling and termination, then clear_fault()") from None

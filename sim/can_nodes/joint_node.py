@@ -2,8 +2,9 @@
 
 SDO reads of the live objects (statusword, positions, mode display) come from the drive; SDO writes of the
 controlword and mode act on it at once, PDO writes at the next SYNC (synchronous RPDO). PDO layouts are read from
-the node's own mapping objects, so whatever the master configured by SDO is what goes on the bus. Fault hooks
-(refuse an SDO, go to fault, drop frames, fall silent) are plain attributes the rig sets.
+the node's own mapping objects, so whatever the master configured by SDO is what goes on the bus; they are read once
+after each change of the dictionary (`_Dictionary`), not per frame (the per-SYNC reads were most of a node's cost).
+Fault hooks (refuse an SDO, go to fault, drop frames, fall silent) are plain attributes the rig sets.
 """
 
 from __future__ import annotations
@@ -22,10 +23,44 @@ _KINDS = {(0x6040, 16): "<H", (0x6041, 16): "<H", (0x607A, 32): "<i", (0x6064, 3
           (0x6060, 8): "<b", (0x6061, 8): "<b", (0x603F, 16): "<H", (0x1001, 8): "<B"}
 
 
+class _Dictionary(canopen.LocalNode):
+    """A LocalNode that counts the changes of its stored data (SDO downloads, any set_data), after they are stored."""
+
+    def __init__(self, node_id: int, eds: str):
+        super().__init__(node_id, eds)
+        self.changes = 0
+
+    def set_data(self, index: int, subindex: int, data: bytes, check_writable: bool = False) -> None:
+        super().set_data(index, subindex, data, check_writable)
+        self.changes += 1
+
+
+class _Layout:
+    """The PDO configuration, interpolation period and heartbeat time as the dictionary holds them at one change."""
+
+    def __init__(self, node: "JointNode"):
+        self.changes = node.local.changes  # read before the objects: a change meanwhile makes the next use reread
+        self.rpdo = [(index, _KINDS.get((index, bits)), bits // 8) for index, _, bits in node._mapping(cia402.RPDO_MAP)]
+        self.rpdo_cob = node._u32(cia402.RPDO_COMM, 1)
+        self.tpdo = []
+        for which in (0, 1):
+            entries = [(index, _KINDS[(index, bits)]) for index, _, bits in node._mapping(cia402.TPDO_MAP + which)
+                       if (index, bits) in _KINDS]
+            self.tpdo.append((node._u32(cia402.TPDO_COMM + which, 1),
+                              node.local.get_data(cia402.TPDO_COMM + which, 2)[0],
+                              tuple(index for index, _ in entries),
+                              struct.Struct("<" + "".join(fmt[1:] for _, fmt in entries))))
+        value = node.local.get_data(cia402.INTERPOLATION_PERIOD, 1)[0]
+        index = struct.unpack("<b", node.local.get_data(cia402.INTERPOLATION_PERIOD, 2))[0]
+        self.period_s = value * 10.0 ** index
+        self.heartbeat_s = int.from_bytes(node.local.get_data(cia402.HEARTBEAT_PRODUCER, 0), "little") / 1000
+
+
 class JointNode:
     def __init__(self, node_id: int, position_counts: int = 0):
         self.id = node_id
-        self.local = canopen.LocalNode(node_id, str(EDS))
+        self.local = _Dictionary(node_id, str(EDS))
+        self._layout: _Layout | None = None
         self.state = DriveState.SWITCH_ON_DISABLED
         self.controlword = 0
         self.mode = 0
@@ -75,19 +110,24 @@ class JointNode:
             self.target = pending[cia402.TARGET_POSITION]
 
     # --- PDOs --------------------------------------------------------------------------------------------------
+    def layout(self) -> _Layout:
+        """The configuration as the dictionary holds it now (reread after any change of it)."""
+        layout = self._layout
+        if layout is None or layout.changes != self.local.changes:
+            layout = self._layout = _Layout(self)
+        return layout
+
     def on_rpdo(self, data: bytes) -> None:
         offset = 0
-        for index, _, bits in self._mapping(cia402.RPDO_MAP):
-            fmt = _KINDS.get((index, bits))
-            if fmt is None or offset + bits // 8 > len(data):
+        for index, fmt, size in self.layout().rpdo:
+            if fmt is None or offset + size > len(data):
                 return
             self._pending[index] = struct.unpack_from(fmt, data, offset)[0]
-            offset += bits // 8
+            offset += size
 
     def tpdo(self, which: int) -> tuple[int, bytes] | None:
         """(COB-ID, data) of TPDO `which` (0 or 1) as mapped now, or None when disabled or dropped."""
-        cob = self._u32(cia402.TPDO_COMM + which, 1)
-        kind = self.local.get_data(cia402.TPDO_COMM + which, 2)[0]
+        cob, kind, indices, packer = self.layout().tpdo[which]
         if cob & cia402.PDO_DISABLED or self.silent or not 1 <= kind <= 240 or self.syncs % kind:
             return None
         if self.drop_tpdos:
@@ -95,17 +135,17 @@ class JointNode:
             return None
         values = {0x6041: self.statusword, 0x6064: self.position, 0x606C: self.velocity, 0x6061: self.mode,
                   0x603F: self.error_code}
-        data = b"".join(struct.pack(_KINDS[(index, bits)], values[index])
-                        for index, _, bits in self._mapping(cia402.TPDO_MAP + which) if (index, bits) in _KINDS)
-        return cob & 0x7FF, data
+        return cob & 0x7FF, packer.pack(*[values[index] for index in indices])
 
     def rpdo_cob(self) -> int:
-        return self._u32(cia402.RPDO_COMM, 1) & 0x7FF
+        return self.layout().rpdo_cob & 0x7FF
 
     def interpolation_period_s(self) -> float:
-        value = self.local.get_data(cia402.INTERPOLATION_PERIOD, 1)[0]
-        index = struct.unpack("<b", self.local.get_data(cia402.INTERPOLATION_PERIOD, 2))[0]
-        return value * 10.0 ** index
+        return self.layout().period_s
+
+    def heartbeat_s(self) -> float:
+        """The producer time (0x1017) in s; 0: no heartbeat."""
+        return self.layout().heartbeat_s
 
     def _mapping(self, index: int) -> list[tuple[int, int, int]]:
         count = self.local.get_data(index, 0)[0]

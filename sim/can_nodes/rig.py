@@ -19,6 +19,7 @@ import numpy as np
 
 from drivers.can import cia402
 from drivers.can.cia402 import DriveState
+from drivers.can import frame
 from drivers.can.config import CanConfig, JointScale
 from sim.can_nodes.joint_node import JointNode
 from sim.twin import Twin
@@ -31,6 +32,8 @@ class VirtualJointRig:
         self.twin, self.config = twin, config
         self.ids = tuple(node_ids or config.node_ids)
         self.scales: tuple[JointScale, ...] = config.joints
+        self._per_rad = [s.counts_per_rad for s in self.scales]
+        self._offsets = [s.offset_rad for s in self.scales]
         self.absent = set(absent)
         q = twin.joint_positions()
         self.nodes = [JointNode(n, s.to_counts(q[j])) for j, (n, s) in enumerate(zip(self.ids, self.scales))]
@@ -108,12 +111,11 @@ class VirtualJointRig:
                 node.local.nmt.send_command(0x82)
                 node.local.nmt.send_command(0x80)
 
-    def _heartbeat_due(self, node: JointNode) -> list[tuple[int, bytes]]:
+    def _heartbeat_due(self, node: JointNode, now: float) -> list[tuple[int, bytes]]:
         """A heartbeat with this SYNC's answer when one is due: a drive's firmware keeps its heartbeat on time while
         it serves the bus, and in one Python process the producer threads alone can be starved for longer than the
         consumer's timeout (seen here under load). The periodic producer (canopen's) keeps running beside it."""
-        period = int.from_bytes(node.local.get_data(cia402.HEARTBEAT_PRODUCER, 0), "little") / 1000
-        now = time.monotonic()
+        period = node.heartbeat_s()
         if not period or now - node.heartbeat_sent < period:
             return []
         node.heartbeat_sent = now
@@ -125,10 +127,12 @@ class VirtualJointRig:
                 node.on_rpdo(data)
 
     def _on_sync(self, can_id: int, data: bytes, timestamp: float) -> None:
+        """One physics step for all nodes, then every node's TPDOs in one pass (sent after the lock is released)."""
         live = [n for n in self.nodes if not n.silent and n.id not in self.absent]
         with self._lock:
+            operational = {n.id for n in live if n.local.nmt.state == "OPERATIONAL"}
             for node in live:
-                if node.local.nmt.state == "OPERATIONAL":
+                if node.id in operational:
                     node.on_sync()
             period = live[0].interpolation_period_s() if live else 0.0
             servo = self.twin.servo.reference
@@ -140,20 +144,21 @@ class VirtualJointRig:
             self.twin.command(self._hold, self.gripper, period)
             self.twin.step_to(self.twin.time + period)
             self.syncs += 1
-            q, dq = self.twin.joint_positions(), self.twin.joint_velocities()
+            q, dq = self.twin.joint_positions().tolist(), self.twin.joint_velocities().tolist()
             frames = []
             opening = self.twin.gripper_opening()
+            now = time.monotonic()
             for j, node in enumerate(self.nodes):
                 if node is self.gripper_node:
                     counts = round(opening * self.config.gripper_counts)
                     node.velocity, node.position = round((counts - node.position) / period) if period else 0, counts
                 else:
-                    node.position = self.scales[j].to_counts(q[j])
-                    node.velocity = round(dq[j] * self.scales[j].counts_per_rad)
+                    node.position = round((q[j] - self._offsets[j]) * self._per_rad[j])  # JointScale.to_counts
+                    node.velocity = round(dq[j] * self._per_rad[j])
                 if node.state is DriveState.QUICK_STOP_ACTIVE:
                     node.target = node.position
-                if node in live and node.local.nmt.state == "OPERATIONAL":
-                    frames += self._heartbeat_due(node)
+                if node.id in operational and node in live:
+                    frames += self._heartbeat_due(node, now)
                     frames += [f for f in (node.tpdo(0), node.tpdo(1)) if f is not None]
         for cob, payload in frames:
-            self.network.send_message(cob, payload)
+            frame.send(self.network, cob, payload)
