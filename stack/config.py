@@ -109,9 +109,12 @@ class RunConfig:
     def __post_init__(self):
         require(0 <= self.seed < 2**32, "seed", f"must be in [0, 2^32 - 1], got {self.seed}",
                 "use a non-negative seed such as 0 (numpy seeds are 32-bit)")
-        require(not (self.robot == "nova" and self.policy.source == "policy"), "policy.source",
-                "the policy cannot run on a Nova yet: the controller gives no object poses (the low-dimensional "
-                "observation) and the real cameras are not wired in", "use --source scripted with --robot nova")
+        # The policy on a Nova sees the real cameras (--camera); stack.policy_episode refuses a low-dimensional
+        # checkpoint there (the controller gives no object poses) and names the cameras an image policy needs.
+        delay = self.execution.inference_delay_s or self.execution.inference_delay_samples_s
+        require(self.robot != "nova" or not delay, "execution.inference_delay_s", "a modelled inference delay is "
+                "for the twin's simulated time; on --robot nova the policy's delay is the real one",
+                "drop --inference-delay with --robot nova")
         require(self.robot != "sim" or not self.cameras.sources, "cameras.sources", "--camera opens real cameras; "
                 "the twin renders its own", "drop --camera with --robot sim (--rig sets the twin's cameras)")
         if self.robot == "nova" and self.nova.servo_t_s is None:

@@ -1,5 +1,6 @@
 """The policy's part of an episode on the twin: the task scene, its judge over the first B action steps, the policy
-chunk source, and the outcome the summary and the evaluation report.
+chunk source, and the outcome the summary and the evaluation report. On a real arm (`--robot nova`) the same
+policy runs on the real cameras' frames and no judge runs here: the controller judges (the emulator's task scene).
 
 The judge is the task's own (sim.tasks.TaskEpisode: physics events, the strict subgoal tracker: the right count,
 then the terminal action, nothing watched after it). It watches the episode's first B action steps, the paper's
@@ -19,6 +20,10 @@ from stack.description import ArmSpec, arm_spec
 from stack.execution.config import ExecutionConfig
 from stack.policy_setup import LoadedPolicy, check_arm, check_instruction, load_policy
 from stack.policy_source import PolicyChunkSource, execution_for
+
+# What the summary and the log say on a real arm, where this process cannot see the task's objects.
+JUDGED_BY_CONTROLLER = ("not judged here: the outcome is the controller's judge's (the emulator's task scene, "
+                        "`python -m sim.nova_controller --task T --seed S --stats-json FILE`: its \"task\" entry)")
 
 
 @dataclass(frozen=True)
@@ -81,6 +86,28 @@ def image_view(policy: LoadedPolicy, arm: ArmSpec, size: tuple[int, int] | None
     return cameras, recorded[0], recorded[1], int(contract.get("jpeg_quality", 0))
 
 
+def real_arm_cameras(policy: LoadedPolicy, view, config: RunConfig) -> tuple[str, ...]:
+    """The cameras an image policy needs on a real arm, checked against the `--camera` sources given; a
+    low-dimensional policy is refused (the controller gives no object poses)."""
+    if policy.obs_mode != "images":
+        raise ConfigError("policy.checkpoint", f"{policy.path} is a low-dimensional policy (robot state + object "
+                          f"poses); on --robot {config.robot} the controller gives no object poses",
+                          "pass an image-mode checkpoint (python -m policies.train --obs-mode images) or a "
+                          "--policy-server serving one, with its cameras (--camera head=URL --camera wrist=URL)")
+    from policies.config import CAMERAS
+
+    needed = tuple(view[0]) if view is not None else tuple(policy.meta.get("cameras") or CAMERAS)
+    given = tuple(c.partition("=")[0] for c in config.cameras.sources) if config.cameras.enabled else ()
+    missing = [name for name in needed if name not in given]
+    if missing:
+        off = " (--no-cameras turns them off)" if config.cameras.sources and not config.cameras.enabled else ""
+        raise ConfigError("--camera", f"the image policy {policy.path} needs the cameras {list(needed)}; missing "
+                          f"{missing}{off}", "pass " + " ".join(f"--camera {n}=URL" for n in missing) +
+                          " (a device index, /dev/video path or stream URL, e.g. http://127.0.0.1:8080/"
+                          f"{missing[0]}.mjpg)")
+    return needed
+
+
 class StepLimitedJudge:
     """TickObserver: forwards ticks to the task's judge while fewer than `step_limit` action steps have passed."""
 
@@ -112,6 +139,12 @@ class PolicyEpisode:
         self.step_limit = self.policy.step_limit(config.policy.step_limit)
         self.image_view = image_view(self.policy, arm_spec(config.arm), config.policy.image_size)
         self.seed = config.seed
+        # The real-arm path: frames from the real cameras, no twin and no judge in this process.
+        self.on_real_arm = config.robot == "nova"
+        self.cameras = real_arm_cameras(self.policy, self.image_view, config) if self.on_real_arm else ()
+        # A camera that goes stale: the worker waits this long for a fresh frame, past the policy watchdog (which
+        # stops the arm first, named), then the CameraStale ends the episode naming the camera.
+        self.camera_wait_s = config.safety.watchdog.policy_timeout_s + 1.0
         self.episode = None
         self.judge = None
         self.source: PolicyChunkSource | None = None
@@ -123,16 +156,35 @@ class PolicyEpisode:
         self.judge = StepLimitedJudge(self.episode, self.step_limit, self.execution.action_rate_hz)
         return twin
 
-    def make_source(self, cameras=None) -> PolicyChunkSource:
-        from sim.observations import ImageView, TwinObservations
+    @property
+    def view_size(self) -> tuple[int, int] | None:
+        """(W, H) the policy's frames are made at (its image contract's), None: as the cameras deliver them."""
+        return None if self.image_view is None else self.image_view[1:3]
 
-        view = None if self.image_view is None else ImageView(*self.image_view)
-        observe = TwinObservations(self.policy.obs_mode, self.episode, cameras, view)
+    def make_source(self, cameras=None) -> PolicyChunkSource:
+        """`cameras`: the twin's TwinCameras, or on a real arm the started drivers.cameras.CameraSet."""
+        if self.on_real_arm:
+            from stack.camera_setup import CameraObservations
+
+            observe = CameraObservations(cameras, self.cameras, self.view_size, self.camera_wait_s)
+        else:
+            from sim.observations import ImageView, TwinObservations
+
+            view = None if self.image_view is None else ImageView(*self.image_view)
+            observe = TwinObservations(self.policy.obs_mode, self.episode, cameras, view)
         self.source = PolicyChunkSource(self.policy.runner, self.spec.instruction, observe, self.execution,
                                         self.step_limit, seed=self.seed)
         return self.source
 
-    def outcome(self, safety_state: str) -> TaskOutcome:
+    def describe_unjudged(self) -> str:
+        """The summary's task line on a real arm."""
+        return f"task {self.spec.name} seed {self.seed} ({self.policy.name}), B = {self.step_limit} action " \
+               f"steps: {JUDGED_BY_CONTROLLER}"
+
+    def outcome(self, safety_state: str) -> TaskOutcome | None:
+        """The task judge's verdict; None on a real arm (the controller judges)."""
+        if self.episode is None:
+            return None
         tracker = self.episode.tracker
         safe = safety_state in ("normal", "reduced_speed")
         return TaskOutcome(

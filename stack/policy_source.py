@@ -93,6 +93,7 @@ class PolicyChunkSource:
         self.query_s: list[float] = []  # wall time of each query (observation + act), for the summary
         self.fed: list[tuple[np.ndarray, np.ndarray]] = []  # every block handed to the runner, as handed
         self.query_t: list[float] = []  # loop time of each query (the blocks are cut there)
+        self.end_t: float | None = None  # loop time of the request the step limit refused (the last block's cut)
         self._outstanding = False
         if rtc_delay_s is None and execution.realtime_chunking:
             rtc_delay_s = LatencyModel.from_config(execution).estimate_s()
@@ -111,6 +112,7 @@ class PolicyChunkSource:
             raise LifecycleError("next_chunk() twice without feed_executed(): the executed-action tap must feed "
                                  "each block before the next chunk is asked for")
         if self.step_limit is not None and round(t * self.rate_hz) >= self.step_limit:
+            self.end_t = t
             return None
         start = time.perf_counter()
         world = self.observe(state)

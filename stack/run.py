@@ -1,7 +1,9 @@
 """`python -m stack.run --robot sim`: run one headless episode on the twin (or a real Nova) and print a summary.
 
 On the twin the default episode is the ActMem policy (the shipped checkpoint) on the default task, R3, judged by the
-task; `--source scripted` runs the scripted motion instead (the default on a Nova, which gives no object poses).
+task; `--source scripted` runs the scripted motion instead (the default on a Nova). On a Nova `--source policy`
+runs an image-mode policy on the real cameras (`--camera NAME=URL`), on a worker thread in wall-clock time, and the
+controller judges the task (the emulator's task scene; docs/realtime.md, "5. The policy on the real-arm path").
 Defaults are embedded: no config file, no hardware and no network are needed for `--robot sim`. A TOML file
 (`--config`) overrides the defaults and flags override the file; every bad value is reported with its field name.
 Exit status: 0 when the episode ran to its end (the policy's step limit, or the script's end) whatever the task's
@@ -28,6 +30,7 @@ from safety.supervisor import SafetySupervisor
 from stack.config import RunConfig
 from stack.description import ArmSpec, arm_spec
 from stack.core import cli
+from stack.core.errors import ConfigError
 from stack.core.ticks import Clock
 from stack.episode import EpisodeSource, SupervisedRun, chunk_execution, run_supervised
 from stack.episode import ctrl_c_stops  # noqa: F401 (the Ctrl-C rule of this command; tests use it)
@@ -93,7 +96,7 @@ def run_episode(config: RunConfig, policy: LoadedPolicy | None = None, live=None
         apply_rig_to_twin(twin, config.cameras.rig)  # the twin renders what the rig's calibrated cameras see
     with_cameras = config.cameras.enabled and twin is not None
     sources = config.cameras.sources if config.cameras.enabled and twin is None else ()  # real cameras (--camera)
-    observers = [scene.judge] if scene is not None else []
+    observers = [scene.judge] if scene is not None and scene.judge is not None else []  # a real arm: no judge
     camera_names = arm.cameras if with_cameras else tuple(c.partition("=")[0] for c in sources)
     recorder = None
     if config.log.enabled:
@@ -111,6 +114,14 @@ def run_episode(config: RunConfig, policy: LoadedPolicy | None = None, live=None
         real, real_frames = real_cameras(sources, config.loop.servo_rate_hz, config.cameras.rate_hz, recorder,
                                          arm.cameras)
         observers.append(real_frames)
+        if scene is not None:  # an image policy on a real arm sees these cameras
+            from stack.camera_setup import check_frame_sizes
+
+            try:
+                check_frame_sizes(real, scene.cameras, scene.view_size)
+            except ConfigError:
+                real.close()
+                raise
     cameras = None
     if with_cameras:
         from sim.render import CameraRig
@@ -126,7 +137,7 @@ def run_episode(config: RunConfig, policy: LoadedPolicy | None = None, live=None
     def make_source(supervisor: SafetySupervisor) -> EpisodeSource:
         if live is not None:
             live.watch_safety(supervisor)
-        source = scene.make_source(cameras) if scene is not None else None
+        source = scene.make_source(real if twin is None else cameras) if scene is not None else None
         executor, tap, feed = _chunk_execution(config, arm, supervisor, recorder, policy=source,
                                                simulated=clock.simulated, scene=scene)
         executors.append(executor)
@@ -134,6 +145,9 @@ def run_episode(config: RunConfig, policy: LoadedPolicy | None = None, live=None
 
     def task_outcome(run: SupervisedRun) -> dict:
         task = scene.outcome(run.supervisor.state.value)
+        if task is None:  # a real arm: the controller judges the task; the log says what ran and where it is judged
+            return dict(task=scene.spec.name, seed=config.seed, policy=scene.policy.name,
+                        step_limit=scene.step_limit, judged_by="controller")
         for t, event in scene.episode.events:
             recorder.log_event(round(t * 1e9), "info", f"task event {event}", source="task")
         return dict(success=task.success, score=f"{task.score:.4f}", seed=config.seed, policy=scene.policy.name,
@@ -162,6 +176,7 @@ def run_episode(config: RunConfig, policy: LoadedPolicy | None = None, live=None
         log=run.log,
         execution=executors[0].stats,
         task=scene.outcome(supervisor.state.value) if scene is not None else None,
+        task_note=scene.describe_unjudged() if scene is not None and scene.on_real_arm else "",
         policy=scene.policy.describe() if scene is not None else "",
         source=scene.source if scene is not None else None,
     )
@@ -184,7 +199,7 @@ def _chunk_execution(config: RunConfig, arm: ArmSpec, supervisor: SafetySupervis
     if recorder is not None:
         def on_step(record, action, valid):
             recorder.record_executed(record.state.stamp_ns, action, round(record.t * ex.action_rate_hz), valid)
-            if scene is not None:  # the low-dimensional observation, as the demonstrations record it
+            if scene is not None and scene.episode is not None:  # the objects' poses, as demonstrations record
                 recorder.record_objects(record.state.stamp_ns, scene.episode.object_state())
     latency = LatencyModel.from_config(ex, config.seed) if simulated else None  # a simulated inference delay
     if not simulated and getattr(policy, "rtc_delay_s", None) == 0.0 and ex.realtime_chunking:

@@ -16,6 +16,8 @@ EXAMPLES = (
     "python -m stack.run --robot sim                       # the ActMem policy on R3, on the twin; a log in runs/",
     "python -m stack.run --robot sim --video r3.mp4 --seed 3",
     "python -m stack.run --robot nova --host 127.0.0.1     # the emulator: python -m sim.nova_controller",
+    "python -m stack.run --robot nova --source policy --checkpoint r3_images.pt --camera head=http://127.0.0.1:8080/"
+    "head.mjpg --camera wrist=http://127.0.0.1:8080/wrist.mjpg --rtc",
     "python -m stack.run --robot can --can-interface virtual --can-log can.log   # CiA 402 joints on a virtual bus",
 )
 
@@ -36,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     cli.add_can(parser)
     parser.add_argument("--source", choices=["policy", "scripted"], default=None,
                         help="what makes the chunks: policy = the ActMem policy on a task (default on the twin); "
-                        "scripted = the scripted motion (default with --robot nova)")
+                        "scripted = the scripted motion (default with --robot nova, where the policy needs an "
+                        "image-mode checkpoint and its cameras: --camera head=URL --camera wrist=URL)")
     parser.add_argument("--task", help="--source policy: the task (default R3; docs/tasks.md)")
     parser.add_argument("--checkpoint", type=Path, metavar="PATH",
                         help="--source policy: policy checkpoint (default: the task's, policies/checkpoints/)")

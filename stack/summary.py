@@ -29,6 +29,7 @@ class EpisodeResult:
     task: TaskOutcome | None = None  # the policy's episode: the task judge's verdict
     policy: str = ""  # which policy made the chunks (empty: the scripted motion)
     source: object = None  # the policy chunk source (what it was asked and fed), None for the scripted motion
+    task_note: str = ""  # on a real arm, in task's place: what ran and that the controller judges it
 
 
 def summarize(config: RunConfig, result: EpisodeResult) -> str:
@@ -44,8 +45,8 @@ def summarize(config: RunConfig, result: EpisodeResult) -> str:
         f"final tracking error: {np.degrees(result.tracking_error_rad):.3f} deg"
         if np.isfinite(result.tracking_error_rad) else "final tracking error: not measurable (non-finite feedback)",
     ]
-    if result.task is not None:
-        lines[1:1] = [f"policy: {result.policy}", result.task.describe()]
+    if result.task is not None or result.task_note:
+        lines[1:1] = [f"policy: {result.policy}", result.task.describe() if result.task else result.task_note]
     queries = getattr(result.source, "query_s", None)
     if queries:
         where = ("inline on the servo thread in simulated time: the ticks that query show as overruns above, and the "
@@ -54,6 +55,11 @@ def summarize(config: RunConfig, result: EpisodeResult) -> str:
         lines.insert(lines.index(f"servo loop: {r.timing.describe()}") + 1,
                      f"policy queries: {len(queries)}, p50 {np.median(queries) * 1e3:.1f} ms, max "
                      f"{max(queries) * 1e3:.1f} ms, {where}")
+    ages = getattr(getattr(result.source, "observe", None), "ages_s", None)  # a real arm's cameras (camera_setup)
+    if ages:
+        lines.insert(lines.index(f"servo loop: {r.timing.describe()}") + 1 + bool(queries),
+                     f"policy's camera frames: {len(ages)} observations, age p50 {np.median(ages) * 1e3:.0f} ms, "
+                     f"max {max(ages) * 1e3:.0f} ms (capture to observation, the older camera)")
     if result.execution is not None:
         lines.append(f"execution: {result.execution.describe()}")
     if result.camera_frames:
