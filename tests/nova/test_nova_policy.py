@@ -194,3 +194,24 @@ def test_frames_of_another_aspect_ratio_are_refused_before_the_arm_moves(tmp_pat
     err = capsys.readouterr().err
     assert "--camera" in err and "48x32 frames" in err and "--cameras-size 32x32" in err
     assert controller.commands_seen.get("enablerobot", 0) == 0  # refused before the arm was connected
+
+
+@pytest.mark.slow
+def test_the_measurement_command_reads_the_emulators_judge_and_runs_the_twin(tmp_path, capsys):
+    """benchmarks/eval_nova_policy.py at toy size: one seed, the emulator its own process (its --stats-json judge)."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[2] / "benchmarks" / "eval_nova_policy.py"
+    spec = importlib.util.spec_from_file_location("eval_nova_policy", script)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    out = tmp_path / "rows.json"
+    assert bench.main(["--checkpoint", str(image_checkpoint(tmp_path, step_limit=10)), "--seeds", str(SEED), "--json",
+                       str(out), "--keep", str(tmp_path / "runs"), "--cameras-fps", "10"]) == 0
+    (row,) = json.loads(out.read_text())
+    assert row["seed"] == SEED and row["nova"]["finished"] and row["nova"]["queries"] >= 1
+    assert (row["emulator"]["name"], row["emulator"]["seed"]) == ("R3", SEED)  # the emulator process's own judge
+    assert {"success", "score", "events"} <= set(row["emulator"]) and {"success", "score"} <= set(row["twin"])
+    assert "streams 32x32" in capsys.readouterr().out  # the emulator streamed the image contract's size
