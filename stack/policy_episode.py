@@ -89,9 +89,11 @@ def image_view(policy: LoadedPolicy, arm: ArmSpec, size: tuple[int, int] | None
 def real_arm_cameras(policy: LoadedPolicy, view, config: RunConfig) -> tuple[str, ...]:
     """The cameras an image policy needs on a real arm, checked against the `--camera` sources given; a
     low-dimensional policy is refused (the controller gives no object poses)."""
+    remote = getattr(policy.runner, "url", None)  # a policy server (stack/remote_policy.py)
     if policy.obs_mode != "images":
-        raise ConfigError("policy.checkpoint", f"{policy.path} is a low-dimensional policy (robot state + object "
-                          f"poses); on --robot {config.robot} the controller gives no object poses",
+        raise ConfigError("policy.server" if remote else "policy.checkpoint", f"{remote or policy.path} is a "
+                          "low-dimensional policy (robot state + object poses); on --robot "
+                          f"{config.robot} the controller gives no object poses",
                           "pass an image-mode checkpoint (python -m policies.train --obs-mode images) or a "
                           "--policy-server serving one, with its cameras (--camera head=URL --camera wrist=URL)")
     from policies.config import CAMERAS
@@ -101,10 +103,10 @@ def real_arm_cameras(policy: LoadedPolicy, view, config: RunConfig) -> tuple[str
     missing = [name for name in needed if name not in given]
     if missing:
         off = " (--no-cameras turns them off)" if config.cameras.sources and not config.cameras.enabled else ""
-        raise ConfigError("--camera", f"the image policy {policy.path} needs the cameras {list(needed)}; missing "
-                          f"{missing}{off}", "pass " + " ".join(f"--camera {n}=URL" for n in missing) +
-                          " (a device index, /dev/video path or stream URL, e.g. http://127.0.0.1:8080/"
-                          f"{missing[0]}.mjpg)")
+        flags = " ".join(f"--camera {name}=URL" for name in missing)
+        raise ConfigError("--camera", f"the image policy {remote or policy.path} needs the cameras "
+                          f"{list(needed)}; missing {missing}{off}", f"pass {flags} (a device index, /dev/video "
+                          f"path or stream URL, e.g. http://127.0.0.1:8080/{missing[0]}.mjpg)")
     return needed
 
 

@@ -166,6 +166,24 @@ def test_a_camera_that_dies_holds_the_arm_and_the_watchdog_stops_it_named(tmp_pa
     assert episode.ticks.safety[-1] == "protective_stop"
 
 
+def test_a_policy_server_serving_an_image_policy_drives_the_nova(tmp_path, r3_emulator, capsys):
+    from policies.serve import PolicyServer
+
+    controller, server, _ = r3_emulator
+    served = PolicyServer(str(image_checkpoint(tmp_path)), LOOPBACK, 0).start()
+    try:
+        args = nova_args(tmp_path, controller, server, "unused", "--no-log")
+        args[args.index("--checkpoint"):args.index("--checkpoint") + 2] = ["--policy-server",
+                                                                           f"ws://{LOOPBACK}:{served.port}"]
+        code = main(args)
+    finally:
+        served.stop()
+    out = capsys.readouterr()
+    assert code == 0, out.err
+    assert f"policy: ActMem (remote) at ws://{LOOPBACK}:{served.port} (images" in out.out
+    assert "not judged here: the outcome is the controller's judge's" in out.out
+
+
 def test_the_policy_on_a_nova_is_refused_without_what_it_needs(tmp_path, capsys):
     from tests.realtime.helpers import toy_checkpoint as lowdim_checkpoint
 
