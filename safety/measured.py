@@ -9,6 +9,9 @@ controller that keeps sending NaN gives one event, not one per tick.
 
 The tracking bound per joint is `tracking_margin + tracking_lag_s * v_max`: a joint moving at its full speed
 behind a controller that lags `tracking_lag_s` is that far behind; docs/safety.md gives the calibration.
+
+Each check runs on Python floats first (the same IEEE comparisons and arithmetic as the numpy form, without ~20
+numpy calls on 6-vectors a tick); only a sample that fails it goes through the numpy form, which finds the words.
 """
 
 from __future__ import annotations
@@ -33,7 +36,11 @@ class MeasuredMonitor:
         self.bound = config.tracking_margin + config.tracking_lag_s * self.v_max  # rad per joint
         self.window_ticks = max(1, math.ceil(config.tracking_window_s / servo_period - 1e-9))
         n = len(self.v_max)
-        self._over = np.zeros(n, dtype=int)  # consecutive fresh samples beyond the bound, per joint
+        self._shape = self.v_max.shape
+        self._limits = list(zip(self.q_low.tolist(), self.q_high.tolist()))
+        self._v_list, self._bound_list = self.v_max.tolist(), self.bound.tolist()
+        self._prev = [0.0] * n  # _prev_q as floats
+        self._over = [0] * n  # consecutive fresh samples beyond the bound, per joint
         self._error = np.zeros(n)
         self._limit = np.zeros(n)
         self._prev_q = np.zeros(n)
@@ -43,7 +50,7 @@ class MeasuredMonitor:
         self.tripped = ""
 
     def restart(self, state: RobotState | None = None) -> None:
-        self._over[:] = 0
+        self._over = [0] * len(self._over)
         self.worst_error[:] = 0.0
         self.tripped = ""
         self._prev_stamp = self._prev_seq = None
@@ -54,6 +61,10 @@ class MeasuredMonitor:
         """Why this sample cannot describe a real arm ("" when it can); checks that need no history."""
         q = np.asarray(state.q, dtype=float)
         dq = np.asarray(state.dq, dtype=float)
+        if q.shape == self._shape and dq.shape == self._shape \
+                and all(low <= x <= high for x, (low, high) in zip(q.tolist(), self._limits)) \
+                and all(map(math.isfinite, dq.tolist())):
+            return ""  # inside the limits (so finite), finite velocities: what the numpy form below passes
         if q.shape != self.v_max.shape or not np.isfinite(q).all():
             return f"measured joint positions are not {len(self.v_max)} finite numbers: {_words(q)}"
         if dq.shape != self.v_max.shape or not np.isfinite(dq).all():
@@ -85,6 +96,9 @@ class MeasuredMonitor:
             return (f"feedback timestamp went backwards by {(self._prev_stamp - state.stamp_ns) / 1e6:.3f} ms "
                     f"(seq {self._prev_seq} -> {state.seq})")
         elapsed = max((state.stamp_ns - self._prev_stamp) / 1e9, self.period)
+        scale, slack = self.config.jump_speed_scale * elapsed, self.config.jump_slack
+        if not any(abs(x - p) > v * scale + slack for x, p, v in zip(_floats(state.q), self._prev, self._v_list)):
+            return ""
         np.subtract(state.q, self._prev_q, out=self._error)
         np.abs(self._error, out=self._error)
         limit = np.multiply(self.v_max, self.config.jump_speed_scale * elapsed, out=self._limit)
@@ -97,14 +111,14 @@ class MeasuredMonitor:
         return ""
 
     def _tracking(self, state: RobotState, commanded: np.ndarray) -> str:
-        np.subtract(commanded, state.q, out=self._error)
-        np.abs(self._error, out=self._error)
-        np.maximum(self.worst_error, self._error, out=self.worst_error)
-        self._over += 1  # consecutive ticks over the bound, 0 where it is not
-        self._over *= self._error > self.bound
-        lagging = self._over >= self.window_ticks
-        if lagging.any():
-            i = int(np.flatnonzero(lagging)[0])
+        errors = [abs(c - x) for c, x in zip(_floats(commanded), _floats(state.q))]
+        np.maximum(self.worst_error, errors, out=self.worst_error)
+        # consecutive ticks over the bound, 0 where it is not
+        over = self._over = [k + 1 if e > b else 0 for k, e, b in zip(self._over, errors, self._bound_list)]
+        lagging = [k >= self.window_ticks for k in over]
+        if any(lagging):
+            i = lagging.index(True)
+            self._error[:] = errors
             return (f"joint {i + 1} does not follow its command: |commanded - measured| = {self._error[i]:.3f} rad "
                     f"({math.degrees(self._error[i]):.1f} deg) beyond the tracking bound {self.bound[i]:.3f} rad for "
                     f"{self._over[i] * self.period * 1e3:.0f} ms (a drive, brake or controller fault)")
@@ -112,7 +126,12 @@ class MeasuredMonitor:
 
     def _remember(self, state: RobotState) -> None:
         self._prev_q[:] = state.q
+        self._prev = self._prev_q.tolist()
         self._prev_stamp, self._prev_seq = state.stamp_ns, state.seq
+
+
+def _floats(values) -> list[float]:
+    return np.asarray(values, dtype=float).tolist()
 
 
 def _words(values: np.ndarray) -> str:

@@ -45,6 +45,12 @@ class Twin:
         base = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, "base_link")
         self._arm_bodies = {b for b in range(self.model.nbody) if self.model.body_rootid[b] == base}
         self._finger_bodies = {mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, n) for n in arm.gripper_joints}
+        # Per geom, for arm_contacts: on the arm, on a finger, on an object (neither the arm nor the world).
+        bodies = self.model.geom_bodyid.tolist()
+        self._geom_arm = [b in self._arm_bodies for b in bodies]
+        self._geom_finger = [b in self._finger_bodies for b in bodies]
+        self._geom_object = [b not in self._arm_bodies and b != 0 for b in bodies]
+        self._geom_names = [self.model.geom(g).name for g in range(self.model.ngeom)]
         self.servo = JointServo(arm.home, arm.v_max, config.physics_dt)
         self._gripper_target = 1.0
         self._gripper_ref = 1.0
@@ -82,21 +88,31 @@ class Twin:
 
         Finger pads touching an object are a grasp, not a collision.
         """
-        return bool(self.arm_contacts())
+        return bool(self.data.ncon) and bool(self._arm_contact_geoms(first=True))
 
     def arm_contacts(self) -> list[tuple[str, str]]:
-        pairs = []
-        for contact in self.data.contact[: self.data.ncon]:
-            b1, b2 = self.model.geom_bodyid[contact.geom1], self.model.geom_bodyid[contact.geom2]
-            arm1, arm2 = b1 in self._arm_bodies, b2 in self._arm_bodies
+        """(geom, geom) names of the contacts `in_collision` counts, in MuJoCo's contact order."""
+        names = self._geom_names
+        return [(names[a], names[b]) for a, b in self._arm_contact_geoms()] if self.data.ncon else []
+
+    def _arm_contact_geoms(self, first: bool = False) -> list[tuple[int, int]]:
+        """(geom1, geom2) of the contacts with an arm geom on either side, less a finger's touch of an object (a
+        grasp); `first`: stop at the first. Per-geom flags precomputed as Python lists: reading each contact's struct
+        cost ~0.15 ms a tick at no contacts at all (~15 us a contact)."""
+        arm, finger, thing = self._geom_arm, self._geom_finger, self._geom_object
+        found = []
+        contact = self.data.contact
+        for a, b in zip(contact.geom1.tolist(), contact.geom2.tolist()):
+            arm1, arm2 = arm[a], arm[b]
             if not (arm1 or arm2):
                 continue
-            other_is_object = (b2 if arm1 else b1) not in self._arm_bodies and (b2 if arm1 else b1) != 0
-            finger_side = (b1 if arm1 else b2) in self._finger_bodies
-            if finger_side and other_is_object and not (arm1 and arm2):
+            mine, other = (a, b) if arm1 else (b, a)
+            if finger[mine] and thing[other] and not (arm1 and arm2):
                 continue
-            pairs.append((self.model.geom(contact.geom1).name, self.model.geom(contact.geom2).name))
-        return pairs
+            found.append((a, b))
+            if first:
+                break
+        return found
 
     # --- commands ----------------------------------------------------------------------------------------------
     def reset(self, q: np.ndarray, gripper: float = 1.0) -> None:

@@ -1,10 +1,12 @@
 """The twin: fixed-step physics, a Nova-like servo (streamed targets, lag, velocity limit), gripper, cameras."""
 
+import mujoco
 import numpy as np
 import pytest
 
 from sim.render import CameraRig
 from sim.servo import JointServo
+from sim.tasks import make_task
 from sim.twin import Twin, TwinConfig
 from stack.core.errors import ConfigError
 
@@ -111,3 +113,17 @@ def test_unknown_camera_lists_the_valid_ones(arm):
 def test_bad_twin_config_names_the_field():
     with pytest.raises(ConfigError, match="twin.physics_dt"):
         TwinConfig(physics_dt=0.05)
+
+
+def test_a_finger_pad_on_an_object_is_a_grasp_and_an_arm_link_on_it_a_collision(arm):
+    task = make_task("R1")
+    twin = task.build_twin(arm, TwinConfig())
+    task.reset(twin, 0)
+    m, d = twin.model, twin.data
+    bowl = m.jnt_qposadr[m.joint("bowl").id]
+    d.qpos[bowl:bowl + 3] = d.geom_xpos[m.geom("finger_left_pad").id]  # the bowl in the left finger's pad
+    mujoco.mj_forward(m, d)
+    assert d.ncon > 0 and not twin.in_collision() and twin.arm_contacts() == []
+    d.qpos[bowl:bowl + 3] = d.geom_xpos[m.geom("link4_housing").id]  # the bowl in the forearm
+    mujoco.mj_forward(m, d)
+    assert twin.in_collision() and ("link4_housing", "bowl_core") in twin.arm_contacts()

@@ -27,6 +27,16 @@ from stack.core.errors import ConfigError, DriverFault
 from stack.core.state import RobotMode, RobotState
 from stack.description import ArmSpec
 
+_STATE_OF: dict[int, DriveState] = {}  # statusword -> drive_state(statusword), filled as words are seen
+
+
+def _drive_state(word: int) -> DriveState:
+    state = _STATE_OF.get(word)
+    if state is None:
+        state = _STATE_OF[word] = drive_state(word)
+    return state
+
+
 def interpolation_period(period_s: float) -> tuple[int, int]:
     """(value, index) of 0x60C2 with value * 10^index = period_s exactly enough, value an UNSIGNED8."""
     for index in (-3, -4, -5, -2):
@@ -45,6 +55,7 @@ class CanDriver:
         self.scales = config.joints
         self._per_rad = np.array([s.counts_per_rad for s in self.scales])
         self._offset = np.array([s.offset_rad for s in self.scales])
+        self._per_rad_list, self._offset_list = self._per_rad.tolist(), self._offset.tolist()  # send's scalar math
         self.lifecycle = Lifecycle(f"CanDriver({config.interface}:{config.channel})")
         self.link = CanLink(config)
         self.sdo: list[NodeSdo] = []
@@ -137,7 +148,8 @@ class CanDriver:
         self.lifecycle.require("read_state", Stage.CONNECTED, Stage.ENABLED, Stage.FAULT)
         self._check_link()
         link = self.link
-        states = [drive_state(int(sw)) for sw in link.statusword]
+        words = link.statusword.tolist()
+        states = [_drive_state(sw) for sw in words]
         q = link.position[:6] / self._per_rad + self._offset
         dq = link.velocity[:6] / self._per_rad
         gripper = self._gripper
@@ -162,20 +174,20 @@ class CanDriver:
             self.lifecycle.to(Stage.FAULT)
         latest = link.emergencies[-1] if link.emergencies else None
         return RobotState(stamp_ns=self.stamp_ns, seq=self.seq, q=q, dq=dq, gripper=gripper, mode=mode,
-                          message=message, extra={"statusword": [int(s) for s in link.statusword],
-                                                  "emcy": str(latest) if latest else ""})
+                          message=message, extra={"statusword": words, "emcy": str(latest) if latest else ""})
 
     def send(self, target: ApprovedTarget) -> None:
         """One RPDO per node: controlword 0x0F and the target in counts, applied by the drives at the next SYNC."""
         target = check_target(target, self.arm, "CanDriver")
         self.lifecycle.require("send", Stage.ENABLED)
-        counts = self._targets.copy()
-        counts[:6] = np.rint((np.asarray(target.q) - self._offset) * self._per_rad)
+        # Python floats: the same IEEE steps as numpy's (q - offset) * per_rad and round-half-even, without ~10
+        # numpy calls on a 6-vector.
+        counts = [round((q - o) * k) for q, o, k in zip(target.q.tolist(), self._offset_list, self._per_rad_list)]
         if self.n == 7:
-            counts[6] = round(min(max(target.gripper, 0.0), 1.0) * self.config.gripper_counts)
+            counts.append(round(min(max(target.gripper, 0.0), 1.0) * self.config.gripper_counts))
         try:
-            for j in range(self.n):
-                self.link.send_rpdo(j, Controlword.ENABLE_OPERATION, int(counts[j]))
+            for j, value in enumerate(counts):
+                self.link.send_rpdo(j, Controlword.ENABLE_OPERATION, value)
         except DriverFault:
             self.lifecycle.to(Stage.FAULT)
             raise
