@@ -129,10 +129,22 @@ def main(argv=None) -> int:
     args = build_args(argv)
     pin_policy_threads()
     policy = load_policy(args.checkpoint, args.task, seed=args.seeds[0])
+    if policy.obs_mode != "images":
+        print(f"--checkpoint: {args.checkpoint} is a {policy.obs_mode} checkpoint; the real-arm path needs an "
+              "image-mode one (python -m policies.train --obs-mode images)", file=sys.stderr)
+        return 2
+    if min(args.seeds) < 1000:
+        print(f"note: seeds below 1000 may be training layouts (demonstrations use 0..99); got {args.seeds}")
     contract = policy.meta.get("image_contract") or {}
     args.size = (int(contract.get("width", 64)), int(contract.get("height", 64)))
-    folder = args.keep or Path(tempfile.mkdtemp(prefix="eval_nova_policy_"))
-    folder.mkdir(parents=True, exist_ok=True)
+    if args.keep is None:
+        with tempfile.TemporaryDirectory(prefix="eval_nova_policy_") as scratch:
+            return measure(args, policy, Path(scratch))
+    args.keep.mkdir(parents=True, exist_ok=True)
+    return measure(args, policy, args.keep)
+
+
+def measure(args, policy, folder: Path) -> int:
     (folder / "nova.toml").write_text(f"[nova]\nfeedback_timeout_s = {args.feedback_timeout}\nenable_timeout_s = 5.0\n"
                                       f"[safety.watchdog]\nfeedback_timeout_s = {args.feedback_timeout}\n")
     print(f"{policy.describe()}; task {args.task}; streams {args.size[0]}x{args.size[1]} at {args.cameras_fps:g} "
@@ -159,7 +171,7 @@ def main(argv=None) -> int:
           f"{np.mean([r['emulator']['score'] for r in rows]):.3f}; twin (simulated time): {twin_ok}/{n}, mean score "
           f"{np.mean([r['twin']['score'] for r in rows]):.3f}; the two agree on {agree}/{n} seeds; missed ticks "
           f"{sum(r['nova']['missed'] for r in rows)} of {sum(r['nova']['ticks'] for r in rows)}; load average "
-          f"{os.getloadavg()[0]:.1f}; files in {folder}")
+          f"{os.getloadavg()[0]:.1f}" + (f"; logs and emulator stats in {folder}" if args.keep else ""))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2, default=float))
     return 0
