@@ -11,7 +11,8 @@ For each held-out seed:
    against it (run_episode in this process, the command's own path: a worker thread, the wall clock, RTC with
    --rtc), then the emulator is stopped (SIGTERM) and its judge's {"task": {success, score, events}} read back;
 3. the same checkpoint and seed on the twin (`stack.run --robot sim`: simulated time, inline, judged by the task
-   over the first B action steps; `--twin-delay MS` models an inference delay there).
+   over the first B action steps; `--twin-delay MS` models an inference delay there, `--twin-delay measured` the
+   Nova run's median query time, to tell the latency's share of a gap from the cameras' and the emulator's).
 
 Prints one row per seed (emulator and twin success/score/events, the Nova run's missed ticks, servo lateness,
 query times, stale ticks, camera frame age) and the totals. What differs between the judges: the emulator's watches
@@ -96,15 +97,16 @@ def nova_episode(args, policy, seed: int, folder: Path) -> tuple[dict, dict]:
         "emulator_late_cycles": stats.get("late_cycles"), "log": str(result.log.path) if result.log else ""}
 
 
-def twin_episode(args, policy, seed: int) -> dict:
+def twin_episode(args, policy, seed: int, delay_ms: float) -> dict:
     size = {"width": args.size[0], "height": args.size[1]}
     config = from_dict(RunConfig, {
         "seed": seed, "cameras": size, "log": {"enabled": False},
         "policy": {"source": "policy", "task": args.task, "checkpoint": str(args.checkpoint),
                    "step_limit": args.step_limit},
-        "execution": {"inference_delay_s": args.twin_delay / 1000.0, "realtime_chunking": args.rtc}})
+        "execution": {"inference_delay_s": min(delay_ms, 2000.0) / 1000.0, "realtime_chunking": args.rtc}})
     task = run_episode(config, policy).task
-    return {"success": bool(task.success), "score": float(task.score), "events": list(task.events)}
+    return {"success": bool(task.success), "score": float(task.score), "events": list(task.events),
+            "delay_ms": delay_ms}
 
 
 def build_args(argv=None) -> argparse.Namespace:
@@ -114,8 +116,9 @@ def build_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--seeds", type=int, nargs="+", default=[1000, 1001, 1002], help="held-out seeds (>= 1000)")
     parser.add_argument("--rtc", action="store_true", help="real-time chunking on both sides")
     parser.add_argument("--step-limit", type=int, default=0, metavar="B", help="default: the checkpoint's B")
-    parser.add_argument("--twin-delay", type=float, default=0.0, metavar="MS",
-                        help="model this inference delay on the twin (default 0: the chunk at once)")
+    parser.add_argument("--twin-delay", default="0", metavar="MS|measured",
+                        help="model this inference delay on the twin (default 0: the chunk at once; measured: the "
+                        "Nova run's median query time for that seed)")
     parser.add_argument("--cameras-fps", type=float, default=30.0, help="the emulator's camera rate (default 30)")
     parser.add_argument("--feedback-timeout", type=float, default=0.5, metavar="S",
                         help="the Nova driver's and watchdog's feedback timeout (default 0.5 s: slack for a shared "
@@ -133,6 +136,15 @@ def main(argv=None) -> int:
         print(f"--checkpoint: {args.checkpoint} is a {policy.obs_mode} checkpoint; the real-arm path needs an "
               "image-mode one (python -m policies.train --obs-mode images)", file=sys.stderr)
         return 2
+    if args.twin_delay != "measured":
+        try:
+            delay = float(args.twin_delay)
+        except ValueError:
+            delay = -1.0
+        if not 0 <= delay <= 2000:
+            print(f"--twin-delay: {args.twin_delay!r} is not a delay in [0, 2000] ms; use e.g. 80, or measured",
+                  file=sys.stderr)
+            return 2
     if min(args.seeds) < 1000:
         print(f"note: seeds below 1000 may be training layouts (demonstrations use 0..99); got {args.seeds}")
     contract = policy.meta.get("image_contract") or {}
@@ -147,22 +159,25 @@ def main(argv=None) -> int:
 def measure(args, policy, folder: Path) -> int:
     (folder / "nova.toml").write_text(f"[nova]\nfeedback_timeout_s = {args.feedback_timeout}\nenable_timeout_s = 5.0\n"
                                       f"[safety.watchdog]\nfeedback_timeout_s = {args.feedback_timeout}\n")
+    unit = "" if args.twin_delay == "measured" else " ms"
     print(f"{policy.describe()}; task {args.task}; streams {args.size[0]}x{args.size[1]} at {args.cameras_fps:g} "
-          f"fps; RTC {'on' if args.rtc else 'off'}; twin delay {args.twin_delay:g} ms; load average "
+          f"fps; RTC {'on' if args.rtc else 'off'}; twin delay {args.twin_delay}{unit}; load average "
           f"{os.getloadavg()[0]:.1f}", flush=True)
     rows = []
-    print("| seed | emulator: success, score, events | twin: success, score, events | missed / ticks | "
-          "late p99 (ms) | queries, p50 / max (ms) | stale ticks | frame age p50 (ms) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| seed | emulator: success, score, events | twin: success, score, events | twin delay (ms) | "
+          "missed / ticks | late p99 (ms) | queries, p50 / max (ms) | stale ticks | frame age p50 (ms) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for seed in args.seeds:
         stats, nova = nova_episode(args, policy, seed, folder)
         judged = stats["task"]
-        twin = twin_episode(args, policy, seed)
+        delay = nova["query_p50_ms"] if args.twin_delay == "measured" else float(args.twin_delay)
+        twin = twin_episode(args, policy, seed, delay)
         rows.append({"seed": seed, "emulator": judged, "nova": nova, "twin": twin})
         print(f"| {seed} | {judged['success']}, {judged['score']:.2f}, {' '.join(judged['events']) or '-'} | "
-              f"{twin['success']}, {twin['score']:.2f}, {' '.join(twin['events']) or '-'} | {nova['missed']} / "
-              f"{nova['ticks']} | {nova['late_p99_ms']:.1f} | {nova['queries']}, {nova['query_p50_ms']:.0f} / "
-              f"{nova['query_max_ms']:.0f} | {nova['stale_ticks']} | {nova['frame_age_p50_ms']:.0f} |", flush=True)
+              f"{twin['success']}, {twin['score']:.2f}, {' '.join(twin['events']) or '-'} | {delay:.0f} | "
+              f"{nova['missed']} / {nova['ticks']} | {nova['late_p99_ms']:.1f} | {nova['queries']}, "
+              f"{nova['query_p50_ms']:.0f} / {nova['query_max_ms']:.0f} | {nova['stale_ticks']} | "
+              f"{nova['frame_age_p50_ms']:.0f} |", flush=True)
     n = len(rows)
     emulator_ok = sum(r["emulator"]["success"] for r in rows)
     twin_ok = sum(r["twin"]["success"] for r in rows)
