@@ -15,12 +15,25 @@ from stack.core.errors import SafetyStop
 from stack.description import ArmSpec
 
 LIMIT_TOLERANCE = 1e-6  # rad: the supervisor may put a target exactly on its (margin-reduced) limit
+_BOUNDS: dict[int, tuple[ArmSpec, list[tuple[float, float]]]] = {}  # id(arm) -> (arm, per-joint bounds as floats)
+
+
+def _bounds(arm: ArmSpec) -> list[tuple[float, float]]:
+    found = _BOUNDS.get(id(arm))
+    if found is None or found[0] is not arm:
+        found = _BOUNDS[id(arm)] = (arm, list(zip((arm.q_min - LIMIT_TOLERANCE).tolist(),
+                                                  (arm.q_max + LIMIT_TOLERANCE).tolist())))
+    return found[1]
 
 
 def check_target(target: object, arm: ArmSpec, driver: str) -> ApprovedTarget:
-    """The target, if it is supervisor-approved, finite and inside `arm`'s joint limits; SafetyStop otherwise."""
+    """The target, if it is supervisor-approved, finite and inside `arm`'s joint limits; SafetyStop otherwise.
+    A target that passes is recognised on Python floats (the same comparisons); the numpy form finds the words."""
     target = check_approved(target)
     q = target.q
+    if q.shape == (arm.dof,) and 0.0 <= target.gripper <= 1.0 and 0 < target.duration < math.inf \
+            and all(low <= x <= high for x, (low, high) in zip(q.tolist(), _bounds(arm))):
+        return target
     if q.shape != (arm.dof,) or not np.all(np.isfinite(q)) or not math.isfinite(target.gripper):
         raise SafetyStop(f"{driver} refuses a target that is not {arm.dof} finite joints and a finite gripper: "
                          f"{np.array2string(q, precision=3)}, gripper {target.gripper}")
