@@ -34,7 +34,24 @@ def real_cameras(sources: tuple[str, ...], servo_rate_hz: float, rate_hz: float,
                                event.describe(), source="cameras")
 
     sinks = (recorder.on_frames,) if recorder is not None else ()
-    return cameras, CameraFrames(cameras, round(servo_rate_hz / rate_hz), sinks, on_event)
+    return cameras, LoggedCameraFrames(cameras, round(servo_rate_hz / rate_hz), sinks, on_event)
+
+
+class LoggedCameraFrames(CameraFrames):
+    """CameraFrames whose health events are taken from the CameraSet's own list: a policy's worker thread checks the
+    cameras' health too (CameraSet.observe), and an event its check saw first must reach the log all the same."""
+
+    def __init__(self, cameras: CameraSet, every_ticks: int, sinks=(), on_event=None):
+        super().__init__(cameras, every_ticks, sinks)
+        self.log_event, self._logged = on_event, 0
+
+    def on_tick(self, record) -> None:
+        super().on_tick(record)
+        events = self.cameras.events
+        while self._logged < len(events):
+            if self.log_event is not None:
+                self.log_event(events[self._logged])
+            self._logged += 1
 
 
 class CameraObservations:
