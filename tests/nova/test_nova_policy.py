@@ -184,6 +184,24 @@ def test_a_policy_server_serving_an_image_policy_drives_the_nova(tmp_path, r3_em
     assert "not judged here: the outcome is the controller's judge's" in out.out
 
 
+def test_a_stalled_policy_holds_the_arm_and_the_watchdog_stops_it_named(tmp_path, r3_emulator, monkeypatch, capsys):
+    controller, server, _ = r3_emulator
+    act, calls = PolicyRunner.act, []
+
+    def stalling_act(self, obs, realtime=None):
+        calls.append(time.monotonic())
+        if len(calls) == 2:
+            time.sleep(1.5)  # past the chunk still running (0.4 s) and the 0.5 s watchdog
+        return act(self, obs, realtime)
+
+    monkeypatch.setattr(PolicyRunner, "act", stalling_act)
+    code = main(nova_args(tmp_path, controller, server, image_checkpoint(tmp_path, step_limit=40), "--no-log",
+                          watchdog_s=0.5))
+    out = capsys.readouterr().out
+    assert code == 1 and len(calls) >= 2, out  # the episode ran to its end, but the arm was stopped: a fault
+    assert "safety: protective_stop" in out and "protective_stop (normal -> protective_stop): policy stale" in out
+
+
 def test_the_policy_on_a_nova_is_refused_without_what_it_needs(tmp_path, capsys):
     from tests.realtime.helpers import toy_checkpoint as lowdim_checkpoint
 
