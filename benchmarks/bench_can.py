@@ -4,7 +4,8 @@ Prints, for the scripted motion at 500 Hz with SYNC on the wall clock (as on a r
 per tick (read_state + executor + supervisor + RPDOs, what the loop's TickTimer measures), and the servo thread's
 CPU time for the same span (the work without preemption by other jobs or the in-process nodes), against the 1 ms budget
 (50 % of the period), for the lookahead checked every tick and at 125 Hz (safety.collision.lookahead_rate_hz), plus
-the SYNC -> TPDO round trip and the frames per tick. Usage: .venv/bin/python benchmarks/bench_can.py [--seconds S]
+the SYNC -> TPDO round trip, the whole process's CPU per tick (servo thread, the virtual nodes and the bus threads)
+and the frames per tick. Usage: .venv/bin/python benchmarks/bench_can.py [--seconds S]
 """
 
 from __future__ import annotations
@@ -37,13 +38,17 @@ class _CpuTimed:
 
     def __init__(self, driver):
         self.driver, self.t0, self.cpu = driver, 0.0, []
+        self.process_cpu = [0.0, 0.0]  # the whole process's CPU time at the first tick's start and the last's end
 
     def read_state(self):
         self.t0 = time.thread_time()
+        if not self.cpu:
+            self.process_cpu[0] = time.process_time()
         return self.driver.read_state()
 
     def on_tick(self, record) -> None:
         self.cpu.append(time.thread_time() - self.t0)
+        self.process_cpu[1] = time.process_time()
 
     def __getattr__(self, name):
         return getattr(self.driver, name)
@@ -65,10 +70,11 @@ def run(seconds: float, lookahead_rate: float, pace: str, channel: str, bus: boo
         arm, ex, RATE, ScriptedChunkSource(arm, demo_waypoints(arm), ex), supervisor).episode_source(),
         rate_hz=RATE, max_ticks=round(seconds * RATE), safety=safety, observers=(timed,))
     report, supervisor = run.report, run.supervisor
+    process_cpu = timed.process_cpu[1] - timed.process_cpu[0]
     t, cpu = report.timing, np.array(timed.cpu) * 1e3
     return {"p50_ms": t.work_p50_s * 1e3, "p99_ms": t.work_p99_s * 1e3, "max_ms": t.work_max_s * 1e3,
             "cpu_p50_ms": float(np.percentile(cpu, 50)), "cpu_p99_ms": float(np.percentile(cpu, 99)),
-            "ticks": report.ticks,
+            "ticks": report.ticks, "process_cpu_ms": process_cpu / max(1, len(timed.cpu)) * 1e3,
             "late": clock.late, "wall": report.wall_s, "every": supervisor.ahead.every, "state": supervisor.state.value}
 
 
@@ -86,7 +92,8 @@ def main() -> None:
         cpu_verdict = "meets" if r["cpu_p99_ms"] < budget else "MISSES"
         print(f"  {'CAN bus' if bus else 'twin, no bus'}, lookahead at {rate:3.0f} Hz (every {r['every']}): tick wall "
               f"p50 {r['p50_ms']:.3f} ms, p99 {r['p99_ms']:.3f} ms ({verdict}), max {r['max_ms']:.3f} ms; tick CPU p50 "
-              f"{r['cpu_p50_ms']:.3f} ms, p99 {r['cpu_p99_ms']:.3f} ms ({cpu_verdict}); {r['ticks']} ticks, "
+              f"{r['cpu_p50_ms']:.3f} ms, p99 {r['cpu_p99_ms']:.3f} ms ({cpu_verdict}); process CPU "
+              f"{r['process_cpu_ms']:.2f} ms a tick; {r['ticks']} ticks, "
               f"{r['late']} late TPDO sets, {r['wall']:.1f} s wall, supervisor {r['state']}")
     print(f"  load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs (other jobs' load shows up in every p99)")
     n = len(CanConfig().all_ids)
