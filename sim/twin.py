@@ -81,7 +81,7 @@ class Twin:
 
     def gripper_opening(self) -> float:
         """Measured opening in [0, 1] from the left finger's slide."""
-        return float(np.clip(self.data.qpos[self._fingers_qpos[0]] / self.arm.finger_travel, 0.0, 1.0))
+        return min(max(float(self.data.qpos[self._fingers_qpos[0]]) / self.arm.finger_travel, 0.0), 1.0)
 
     def in_collision(self) -> bool:
         """What the controller's collision detection would see: the arm touching itself, the table or an object.
@@ -140,7 +140,8 @@ class Twin:
         """One physics step: servo interpolation, drives, gripper, then MuJoCo."""
         self.data.ctrl[self._arm_act] = self.servo.advance()
         max_step = self.config.gripper_speed * self.config.physics_dt
-        self._gripper_ref += float(np.clip(self._gripper_target - self._gripper_ref, -max_step, max_step))
+        # (min/max on floats: np.clip of one scalar cost ~6 us, a fifth of a physics step)
+        self._gripper_ref += min(max(self._gripper_target - self._gripper_ref, -max_step), max_step)
         self.data.ctrl[self._grip_act] = self._gripper_ref * self.arm.finger_travel
         mujoco.mj_step(self.model, self.data)
 
