@@ -80,6 +80,7 @@ def nova_episode(args, policy, seed: int, folder: Path) -> tuple[dict, dict]:
                 str(ports["feedback"]), "--camera", f"head={url}/head.mjpg", "--camera", f"wrist={url}/wrist.mjpg",
                 "--config", str(folder / "nova.toml"), "--log-dir", str(folder / "logs")]
         argv += ["--rtc"] if args.rtc else []
+        argv += ["--base-only"] if args.base_only else []
         argv += ["--step-limit", str(args.step_limit)] if args.step_limit else []
         start = time.perf_counter()
         result = run_episode(config_from_args(build_parser().parse_args(argv)), policy)
@@ -102,7 +103,7 @@ def twin_episode(args, policy, seed: int, delay_ms: float) -> dict:
     config = from_dict(RunConfig, {
         "seed": seed, "cameras": size, "log": {"enabled": False},
         "policy": {"source": "policy", "task": args.task, "checkpoint": str(args.checkpoint),
-                   "step_limit": args.step_limit},
+                   "step_limit": args.step_limit, "base_only": args.base_only},
         "execution": {"inference_delay_s": min(delay_ms, 2000.0) / 1000.0, "realtime_chunking": args.rtc}})
     task = run_episode(config, policy).task
     return {"success": bool(task.success), "score": float(task.score), "events": list(task.events),
@@ -115,6 +116,7 @@ def build_args(argv=None) -> argparse.Namespace:
     parser.add_argument("--task", default="R3")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1000, 1001, 1002], help="held-out seeds (>= 1000)")
     parser.add_argument("--rtc", action="store_true", help="real-time chunking on both sides")
+    parser.add_argument("--base-only", action="store_true", help="run the checkpoint's memoryless base alone")
     parser.add_argument("--step-limit", type=int, default=0, metavar="B", help="default: the checkpoint's B")
     parser.add_argument("--twin-delay", default="0", metavar="MS|measured",
                         help="model this inference delay on the twin (default 0: the chunk at once; measured: the "
@@ -131,7 +133,7 @@ def build_args(argv=None) -> argparse.Namespace:
 def main(argv=None) -> int:
     args = build_args(argv)
     pin_policy_threads()
-    policy = load_policy(args.checkpoint, args.task, seed=args.seeds[0])
+    policy = load_policy(args.checkpoint, args.task, base_only=args.base_only, seed=args.seeds[0])
     if policy.obs_mode != "images":
         print(f"--checkpoint: {args.checkpoint} is a {policy.obs_mode} checkpoint; the real-arm path needs an "
               "image-mode one (python -m policies.train --obs-mode images)", file=sys.stderr)
