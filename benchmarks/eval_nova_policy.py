@@ -15,9 +15,10 @@ For each held-out seed:
    Nova run's median query time, to tell the latency's share of a gap from the cameras' and the emulator's).
 
 Prints one row per seed (emulator and twin success/score/events, the Nova run's missed ticks, servo lateness,
-query times, stale ticks, camera frame age) and the totals. What differs between the judges: the emulator's watches
-its twin from its start until it is stopped (the tail of the last chunk after step B too, at most H - s actions);
-the twin's stops at step B. `--json FILE` writes the rows.
+query times, stale ticks, camera frame age) and the totals. Success on the emulator is the twin's strict rule: its
+judge's success and the stack's supervisor never stopped the arm (the emulator's judge sees only the task). What
+differs between the judges: the emulator's watches its twin from its start until it is stopped (the tail of the
+last chunk after step B too, at most H - s actions); the twin's stops at step B. `--json FILE` writes the rows.
 """
 
 from __future__ import annotations
@@ -107,7 +108,7 @@ def twin_episode(args, policy, seed: int, delay_ms: float) -> dict:
         "execution": {"inference_delay_s": min(delay_ms, 2000.0) / 1000.0, "realtime_chunking": args.rtc}})
     task = run_episode(config, policy).task
     return {"success": bool(task.success), "score": float(task.score), "events": list(task.events),
-            "delay_ms": delay_ms}
+            "safety": task.safety_state, "delay_ms": delay_ms}
 
 
 def build_args(argv=None) -> argparse.Namespace:
@@ -166,24 +167,28 @@ def measure(args, policy, folder: Path) -> int:
           f"fps; RTC {'on' if args.rtc else 'off'}; twin delay {args.twin_delay}{unit}; load average "
           f"{os.getloadavg()[0]:.1f}", flush=True)
     rows = []
-    print("| seed | emulator: success, score, events | twin: success, score, events | twin delay (ms) | "
-          "missed / ticks | late p99 (ms) | queries, p50 / max (ms) | stale ticks | frame age p50 (ms) |")
+    print("| seed | emulator: success, score, events; stack's safety | twin: success, score, events | "
+          "twin delay (ms) | missed / ticks | late p99 (ms) | queries, p50 / max (ms) | stale ticks | "
+          "frame age p50 (ms) |")
     print("|---|---|---|---|---|---|---|---|---|")
     for seed in args.seeds:
         stats, nova = nova_episode(args, policy, seed, folder)
         judged = stats["task"]
+        # the strict rule, as the twin's: the judge's success, and the supervisor never stopped the arm
+        judged["strict_success"] = bool(judged["success"]) and nova["safety"] in ("normal", "reduced_speed")
         delay = nova["query_p50_ms"] if args.twin_delay == "measured" else float(args.twin_delay)
         twin = twin_episode(args, policy, seed, delay)
         rows.append({"seed": seed, "emulator": judged, "nova": nova, "twin": twin})
-        print(f"| {seed} | {judged['success']}, {judged['score']:.2f}, {' '.join(judged['events']) or '-'} | "
+        print(f"| {seed} | {judged['strict_success']}, {judged['score']:.2f}, {' '.join(judged['events']) or '-'}; "
+              f"{nova['safety']} | "
               f"{twin['success']}, {twin['score']:.2f}, {' '.join(twin['events']) or '-'} | {delay:.0f} | "
               f"{nova['missed']} / {nova['ticks']} | {nova['late_p99_ms']:.1f} | {nova['queries']}, "
               f"{nova['query_p50_ms']:.0f} / {nova['query_max_ms']:.0f} | {nova['stale_ticks']} | "
               f"{nova['frame_age_p50_ms']:.0f} |", flush=True)
     n = len(rows)
-    emulator_ok = sum(r["emulator"]["success"] for r in rows)
+    emulator_ok = sum(r["emulator"]["strict_success"] for r in rows)
     twin_ok = sum(r["twin"]["success"] for r in rows)
-    agree = sum(r["emulator"]["success"] == r["twin"]["success"] for r in rows)
+    agree = sum(r["emulator"]["strict_success"] == r["twin"]["success"] for r in rows)
     print(f"emulator (wall clock, judged by the controller): {emulator_ok}/{n} success, mean score "
           f"{np.mean([r['emulator']['score'] for r in rows]):.3f}; twin (simulated time): {twin_ok}/{n}, mean score "
           f"{np.mean([r['twin']['score'] for r in rows]):.3f}; the two agree on {agree}/{n} seeds; missed ticks "
