@@ -111,6 +111,8 @@ class PolicyServer:
             data["objects_dim"] = cfg.object_dim
         else:
             data["image_size"] = cfg.image_size
+            if meta.get("image_contract"):  # how its demonstrations' frames were made: clients make theirs alike
+                data["image_contract"] = dict(meta["image_contract"])
         for key in ("task", "step_limit", "arm"):
             if meta.get(key) is not None:
                 data[key] = meta[key]

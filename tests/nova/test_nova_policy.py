@@ -166,12 +166,19 @@ def test_a_camera_that_dies_holds_the_arm_and_the_watchdog_stops_it_named(tmp_pa
     assert episode.ticks.safety[-1] == "protective_stop"
 
 
-def test_a_policy_server_serving_an_image_policy_drives_the_nova(tmp_path, r3_emulator, capsys):
+def test_a_policy_server_serving_an_image_policy_drives_the_nova(tmp_path, r3_emulator, monkeypatch, capsys):
     from policies.serve import PolicyServer
 
+    from stack.camera_setup import CameraObservations
+
     controller, server, _ = r3_emulator
-    served = PolicyServer(str(image_checkpoint(tmp_path)), LOOPBACK, 0).start()
+    seen = []  # the frames the stack sends the server: made by the contract the server's metadata passes on
+    observe = CameraObservations.__call__
+    monkeypatch.setattr(CameraObservations, "__call__",
+                        lambda self, state: seen.append(observe(self, state)) or seen[-1])
+    served = PolicyServer(str(image_checkpoint(tmp_path, size=16)), LOOPBACK, 0).start()  # the streams are 32x32
     try:
+        assert served.metadata["image_contract"]["width"] == 16
         args = nova_args(tmp_path, controller, server, "unused", "--no-log")
         args[args.index("--checkpoint"):args.index("--checkpoint") + 2] = ["--policy-server",
                                                                            f"ws://{LOOPBACK}:{served.port}"]
@@ -180,6 +187,7 @@ def test_a_policy_server_serving_an_image_policy_drives_the_nova(tmp_path, r3_em
         served.stop()
     out = capsys.readouterr()
     assert code == 0, out.err
+    assert seen and all(view.images[cam].shape == (16, 16, 3) for view in seen for cam in ("head", "wrist"))
     assert f"policy: ActMem (remote) at ws://{LOOPBACK}:{served.port} (images" in out.out
     assert "not judged here: the outcome is the controller's judge's" in out.out
 
