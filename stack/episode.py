@@ -9,8 +9,9 @@ Why one place: the clean-up must run whatever happened, and must not hide why th
 is kept: if anything up to the loop's end raises (a driver fault, a crashing source, Ctrl-C before the loop),
 clean-up still runs, its own errors are collected (`SupervisedRun.cleanup_errors`, and as notes on the cause) and the
 cause is what propagates and what the recorder's outcome record says. If the loop ended normally but the arm is in
-an e-stop (the controller's, or ours) the driver refuses `disable`; that refusal is a consequence, so the e-stop is
-the cause raised (a SafetyStop naming the supervisor's first stop event), not the LifecycleError. A clean-up error
+an e-stop (the controller's, or ours) the driver refuses `disable`, and after a protective stop a driver may fail
+it too (CAN drives far behind on queued SYNCs answer its SDO late); that failure is a consequence, so the stop is
+the cause raised (a SafetyStop naming the supervisor's first stop event), the failure a note on it. A clean-up error
 after a clean episode is itself the cause.
 
 Usage (a scripted motion on the twin, recorded)::
@@ -175,10 +176,12 @@ def _attempt(run: SupervisedRun, step: Callable[[], None]) -> None:
 
 
 def _cause_after_clean_loop(run: SupervisedRun) -> BaseException:
-    """The loop ended normally, a clean-up step failed: an e-stopped arm refusing `disable` is the e-stop's doing."""
+    """The loop ended normally, a clean-up step failed. After a stop (an e-stopped arm refusing `disable`, or drives
+    slow to answer after a protective stop) the stop is the cause and the clean-up's failure a note on it."""
     first = run.cleanup_errors[0]
     supervisor = run.supervisor
-    faulted = run.report is not None and (run.report.final_state.is_fault or supervisor.state is SafetyState.ESTOP)
+    stopped = supervisor.state in (SafetyState.ESTOP, SafetyState.PROTECTIVE_STOP)
+    faulted = run.report is not None and (run.report.final_state.is_fault or stopped)
     if not faulted:
         return first
     stops = [e for e in supervisor.events if e.kind in ("estop", "protective_stop")]

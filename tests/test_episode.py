@@ -124,6 +124,26 @@ def test_a_controller_estop_is_the_cause_not_the_disable_it_makes_fail(tmp_path)
     assert outcome["safety_state"] == "estop" and outcome["error"].startswith("SafetyStop: the arm was stopped")
 
 
+class DisableTimesOut(FaultyTwinDriver):
+    """The CAN case: drives far behind on queued SYNCs answer the disable's SDO too late."""
+
+    def disable(self) -> None:
+        raise DriverFault("disable: SDO timeout after 0.3 s (node 3)")
+
+
+def test_a_protective_stop_is_the_cause_not_the_disable_that_timed_out_after_it(tmp_path):
+    twin = Twin(ARM)
+    driver = DisableTimesOut(TwinDriver(twin), (Fault("stall", 0.4),))  # the feedback watchdog stops the arm
+    recorder = _recorder(tmp_path)
+    with pytest.raises(SafetyStop, match="the arm was stopped: .*no fresh robot state") as caught:
+        run_supervised(driver, ARM, TwinClock(twin), lambda supervisor: Sway(200), rate_hz=RATE, max_ticks=300,
+                       recorder=recorder)
+    assert any("SDO timeout" in note for note in caught.value.__notes__)  # the clean-up's failure: noted, not lost
+    outcome = _outcome(tmp_path)
+    assert outcome["safety_state"] == "protective_stop"
+    assert outcome["error"].startswith("SafetyStop: the arm was stopped")
+
+
 def test_a_crashing_source_is_raised_after_the_observers_saw_the_wind_down(tmp_path):
     driver, clock = _driver()
     recorder, keeper = _recorder(tmp_path), Keeper()
