@@ -19,11 +19,15 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks.emulator
+
+from benchmarks.emulator import start_emulator  # noqa: E402
 from drivers.cameras import CameraConfig, CameraSet, CameraStale, OpenCVCamera  # noqa: E402
 from drivers.dobot import NovaConfig, NovaDriver  # noqa: E402
 from safety.config import SafetyConfig, WatchdogConfig  # noqa: E402
@@ -35,14 +39,9 @@ from stack.execution.motion import ScriptedMotion, demo_waypoints  # noqa: E402
 SAFETY = SafetyConfig(watchdog=WatchdogConfig(feedback_timeout_s=1.0))
 
 
-def start_emulator(size: str, fps: float, cameras: bool = True) -> tuple[subprocess.Popen, dict[str, int]]:
+def emulator(size: str, fps: float, cameras: bool = True) -> tuple[subprocess.Popen, dict[str, int]]:
     streams = ["--cameras-port", "0", "--cameras-size", size, "--cameras-fps", str(fps)] if cameras else []
-    process = subprocess.Popen([sys.executable, "-m", "sim.nova_controller", "--dashboard-port", "0", "--feedback-port",
-                                "0", *streams, "--power-on-s", "0.2", "--enable-s", "0.05"], stdout=subprocess.PIPE,
-                               text=True)
-    words = process.stdout.readline().replace(",", "").split()
-    ports = {k: int(words[words.index(k) + 1]) for k in ("dashboard", "feedback", "cameras") if k in words}
-    return process, ports
+    return start_emulator(*streams, "--power-on-s", "0.2", "--enable-s", "0.05")
 
 
 def lateness(timing) -> str:
@@ -84,14 +83,14 @@ def main() -> int:
     parser.add_argument("--repeats", type=int, default=1)
     args = parser.parse_args()
     for repeat in range(args.repeats):
-        process, ports = start_emulator(args.size, args.fps, cameras=False)
+        process, ports = emulator(args.size, args.fps, cameras=False)
         try:
             timing, _ = episode(ports, None)
             print(f"[{repeat}] emulator without cameras: {lateness(timing)}", flush=True)
         finally:
             process.terminate()
             process.wait(timeout=20)
-    process, ports = start_emulator(args.size, args.fps)
+    process, ports = emulator(args.size, args.fps)
     try:
         for repeat in range(args.repeats):
             t0, cpu0 = time.monotonic(), time.process_time()

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -27,6 +26,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks.emulator
+
+from benchmarks.emulator import start_emulator
 from drivers.dobot import FeedbackClock, NovaConfig, NovaDriver
 from safety.config import SafetyConfig, WatchdogConfig
 from stack.description import arm_spec
@@ -68,15 +70,6 @@ class Meter:
             self.bar.update(125)
 
 
-def start_emulator(arm: str, stats: Path) -> tuple[subprocess.Popen, int, int]:
-    process = subprocess.Popen([sys.executable, "-m", "sim.nova_controller", "--arm", arm, "--dashboard-port", "0",
-                                "--feedback-port", "0", "--enable-s", "0.1", "--stats-json", str(stats)],
-                               stdout=subprocess.PIPE, text=True)
-    line = process.stdout.readline()
-    ports = dict(part.split() for part in line.split(": ", 1)[1].split(", "))
-    return process, int(ports["dashboard"]), int(ports["feedback"])
-
-
 def run_time_gaps(driver: NovaDriver) -> dict:
     """Count RunTime steps on every packet the reader publishes (a step > 8 ms = a lost packet)."""
     seen = {"packets": 0, "lost": 0, "last": None}
@@ -102,7 +95,8 @@ def main() -> None:
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
         stats_path = Path(tmp) / "stats.json"
-        process, dashboard, feedback_port = start_emulator(arm.name, stats_path)
+        process, ports = start_emulator("--arm", arm.name, "--enable-s", "0.1", "--stats-json", str(stats_path))
+        dashboard, feedback_port = ports["dashboard"], ports["feedback"]
         try:
             # Watchdogs at 1 s (defaults 0.1 s), so a starved process on a loaded machine shows up as missed ticks
             # and late packets in the figures instead of ending the soak.

@@ -38,26 +38,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from benchmarks.emulator import start_emulator  # noqa: E402
+from safety.events import SafetyState  # noqa: E402
 from stack.core.settings import from_dict  # noqa: E402
 from stack.config import RunConfig  # noqa: E402
 from stack.policy_setup import load_policy, pin_policy_threads  # noqa: E402
 from stack.run import build_parser, config_from_args, run_episode  # noqa: E402
 
 HOST = "127.0.0.1"
-
-
-def start_emulator(task: str, seed: int, size: tuple[int, int], fps: float, stats: Path
-                   ) -> tuple[subprocess.Popen, dict[str, int]]:
-    process = subprocess.Popen(
-        [sys.executable, "-m", "sim.nova_controller", "--dashboard-port", "0", "--feedback-port", "0", "--task", task,
-         "--seed", str(seed), "--cameras-port", "0", "--cameras-size", f"{size[0]}x{size[1]}", "--cameras-fps",
-         str(fps), "--stats-json", str(stats), "--power-on-s", "0.2", "--enable-s", "0.05"],
-        stdout=subprocess.PIPE, text=True)
-    words = process.stdout.readline().replace(",", "").split()
-    if "cameras" not in words:
-        process.kill()
-        raise SystemExit(f"the emulator did not start (exit {process.wait()})")
-    return process, {k: int(words[words.index(k) + 1]) for k in ("dashboard", "feedback", "cameras")}
 
 
 def stop_emulator(process: subprocess.Popen, stats: Path) -> dict:
@@ -73,7 +61,12 @@ def stop_emulator(process: subprocess.Popen, stats: Path) -> dict:
 def nova_episode(args, policy, seed: int, folder: Path) -> tuple[dict, dict]:
     """(the emulator's stats, the Nova run's figures) for one seed."""
     stats_path = folder / f"emulator_{seed}.json"
-    process, ports = start_emulator(args.task, seed, args.size, args.cameras_fps, stats_path)
+    process, ports = start_emulator("--task", args.task, "--seed", str(seed), "--cameras-port", "0", "--cameras-size",
+                                    f"{args.size[0]}x{args.size[1]}", "--cameras-fps", str(args.cameras_fps),
+                                    "--stats-json", str(stats_path), "--power-on-s", "0.2", "--enable-s", "0.05")
+    if "cameras" not in ports:
+        process.kill()
+        raise SystemExit("the emulator serves no cameras")
     try:
         url = f"http://{HOST}:{ports['cameras']}"
         argv = ["--robot", "nova", "--source", "policy", "--task", args.task, "--seed", str(seed), "--checkpoint",
@@ -175,7 +168,7 @@ def measure(args, policy, folder: Path) -> int:
         stats, nova = nova_episode(args, policy, seed, folder)
         judged = stats["task"]
         # the strict rule, as the twin's: the judge's success, and the supervisor never stopped the arm
-        judged["strict_success"] = bool(judged["success"]) and nova["safety"] in ("normal", "reduced_speed")
+        judged["strict_success"] = bool(judged["success"]) and SafetyState(nova["safety"]).moving_allowed
         delay = nova["query_p50_ms"] if args.twin_delay == "measured" else float(args.twin_delay)
         twin = twin_episode(args, policy, seed, delay)
         rows.append({"seed": seed, "emulator": judged, "nova": nova, "twin": twin})
