@@ -32,8 +32,6 @@ class VirtualJointRig:
         self.twin, self.config = twin, config
         self.ids = tuple(node_ids or config.node_ids)
         self.scales: tuple[JointScale, ...] = config.joints
-        self._per_rad = [s.counts_per_rad for s in self.scales]
-        self._offsets = [s.offset_rad for s in self.scales]
         self.absent = set(absent)
         q = twin.joint_positions()
         self.nodes = [JointNode(n, s.to_counts(q[j])) for j, (n, s) in enumerate(zip(self.ids, self.scales))]
@@ -153,11 +151,12 @@ class VirtualJointRig:
                     counts = round(opening * self.config.gripper_counts)
                     node.velocity, node.position = round((counts - node.position) / period) if period else 0, counts
                 else:
-                    node.position = round((q[j] - self._offsets[j]) * self._per_rad[j])  # JointScale.to_counts
-                    node.velocity = round(dq[j] * self._per_rad[j])
+                    scale = self.scales[j]
+                    node.position = scale.to_counts(q[j])
+                    node.velocity = round(dq[j] * scale.counts_per_rad)
                 if node.state is DriveState.QUICK_STOP_ACTIVE:
                     node.target = node.position
-                if node.id in operational and node in live:
+                if node.id in operational:  # live and operational
                     frames += self._heartbeat_due(node, now)
                     frames += [f for f in (node.tpdo(0), node.tpdo(1)) if f is not None]
         for cob, payload in frames:
