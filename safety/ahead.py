@@ -6,10 +6,13 @@ made odd) from `tick mod s`, plus the last row. A plan that shifts one row per t
 checked once every s ticks (row r at tick k is time k + r + 1, and r = k mod s makes that 2k mod s, which covers
 every residue when s is odd); a plan that stands still is covered in s ticks too.
 
-Decimation: above `lookahead_rate_hz` (fast servo loops, CAN's 500 Hz) the lookahead is checked only on every m-th
-tick, m = ceil(servo rate / lookahead rate), with the rotation counted in checks (tick // m) rather than ticks; the
-target and its stopping path, which carry the supervisor's invariant, are still checked on every tick. What the last
-lookahead check found near the boundary stays in force until the next one, so reduced speed does not flicker.
+Decimation: above `lookahead_rate_hz` (fast servo loops, CAN's 500 Hz) each pose of the lookahead is checked at that
+rate, not the servo rate: one check's rows (above, with the rotation counted in checks, tick // m, m = ceil(servo
+rate / lookahead rate)) are spread over the m ticks of its cycle, the p-th tick taking every m-th of them from the p-th.
+The cost per tick is then even (a cycle's rows all on one tick made that tick the loop's p99 at 500 Hz), and a breach
+ahead is still found within m ticks. The target and its stopping path, which carry the supervisor's invariant, are
+checked on every tick. A pose found near the boundary stays in force until a whole cycle has found none, so reduced
+speed does not flicker.
 """
 
 from __future__ import annotations
@@ -30,8 +33,9 @@ class MotionAhead:
                  servo_period: float | None = None):
         self.envelope, self.q_low, self.q_high, self.config = envelope, q_low, q_high, config
         rate = 1.0 / servo_period if servo_period else config.lookahead_rate_hz
-        self.every = max(1, math.ceil(rate / config.lookahead_rate_hz - 1e-9))  # lookahead on every m-th tick
-        self._ahead_near = self._found_near = False  # a lookahead pose was near: at the last check, in this one
+        self.every = max(1, math.ceil(rate / config.lookahead_rate_hz - 1e-9))  # a check's rows over m ticks
+        self._ahead_near = self._cycle_near = False  # a lookahead pose was near: in the last whole cycle, in this one
+        self._pose_near = False  # the last pose checked was near
         self.dof = len(q_low)
         self._pose = np.zeros(self.dof)
         self.near = False  # a pose checked this tick was near the cell boundary
@@ -49,18 +53,20 @@ class MotionAhead:
                 return f"{'target' if k == 0 else f'stopping path at {t:.3f} s'}{breach}"
         if lookahead is None or len(lookahead) == 0 or self.config.lookahead_checks == 0:
             return ""
-        if tick % self.every:
-            self.near = self.near or self._ahead_near
-            return ""
-        self._found_near = False
+        phase = tick % self.every
+        if phase == 0:
+            self._cycle_near = False
         ahead = np.asarray(lookahead, dtype=float)
-        for row in self.rows(len(ahead), tick // self.every):
+        for row in self.rows(len(ahead), tick // self.every)[phase::self.every]:
             np.clip(ahead[row, : self.dof], self.q_low, self.q_high, out=self._pose)
             grip = min(max(float(ahead[row, self.dof]), 0.0), 1.0)
             breach = self._check_pose(self._pose, grip)
             if breach:
                 return f"planned motion {row + 1} ticks ahead{breach}"
-        self._ahead_near = self._found_near
+            self._cycle_near = self._cycle_near or self._pose_near
+        if phase == self.every - 1:
+            self._ahead_near = self._cycle_near
+        self.near = self.near or self._ahead_near or self._cycle_near
         return ""
 
     def rows(self, n: int, tick: int) -> list[int]:
@@ -86,9 +92,8 @@ class MotionAhead:
         if found == BREACH:
             self.envelope.margin(q, gripper)  # the exact distances, for the words
             return f" leaves the safety envelope: {self.envelope.reason()}"
-        if found == NEAR:
-            self._found_near = True
-        if found == NEAR and not self.near:
+        self._pose_near = found == NEAR
+        if self._pose_near and not self.near:
             self.near = True
             self.nearest_pose[:] = q
             self.nearest_gripper = gripper

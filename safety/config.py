@@ -59,8 +59,8 @@ class CollisionConfig:
     table_z: float = 0.0  # m, height of the table top in the base frame (the base stands on it)
     lookahead_checks: int = 4  # rows of Proposal.lookahead checked per tick (evenly spaced, rotating)
     stop_path_checks: int = 3  # poses checked along the stopping path of every approved target
-    # Lookahead rows are checked at most this often (every ceil(servo rate / this)-th tick); the target and its stop
-    # path are checked every tick whatever the rate. 125 Hz: every tick at the Nova's rate, every 4th at 500 Hz.
+    # Each lookahead row is checked at most this often (one check's rows spread over ceil(servo rate / this) ticks);
+    # the target and its stop path every tick whatever the rate. 125 Hz: all at the Nova's rate, a quarter at 500 Hz.
     lookahead_rate_hz: float = 125.0
 
     def __post_init__(self):
