@@ -25,9 +25,9 @@ import numpy as np
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks.emulator
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the checkout's packages
 
-from benchmarks.emulator import start_emulator  # noqa: E402
+from sim.nova_controller.process import start_emulator, stop_emulator  # noqa: E402
 from drivers.cameras import CameraConfig, CameraSet, CameraStale, OpenCVCamera  # noqa: E402
 from drivers.dobot import NovaConfig, NovaDriver  # noqa: E402
 from safety.config import SafetyConfig, WatchdogConfig  # noqa: E402
@@ -88,8 +88,7 @@ def main() -> int:
             timing, _ = episode(ports, None)
             print(f"[{repeat}] emulator without cameras: {lateness(timing)}", flush=True)
         finally:
-            process.terminate()
-            process.wait(timeout=20)
+            stop_emulator(process)
     process, ports = emulator(args.size, args.fps)
     try:
         for repeat in range(args.repeats):
@@ -116,8 +115,7 @@ def main() -> int:
             print(f"[{repeat}] this process: {cpu / elapsed:.0%} of a core over the episode with the streams open "
                   f"(loop + capture threads), {decoded} frames decoded", flush=True)
     finally:
-        process.terminate()
-        process.wait(timeout=20)
+        stop_emulator(process)
     return 0
 
 

@@ -26,9 +26,9 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # benchmarks.emulator
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the checkout's packages
 
-from benchmarks.emulator import start_emulator
+from sim.nova_controller.process import start_emulator, stop_emulator
 from drivers.dobot import FeedbackClock, NovaConfig, NovaDriver
 from safety.config import SafetyConfig, WatchdogConfig
 from stack.description import arm_spec
@@ -115,8 +115,7 @@ def main() -> None:
                                  max_ticks=ticks + 10, safety=SAFETY)
             report, supervisor, reader = run.report, run.supervisor, stats[0]
         finally:
-            process.terminate()
-            process.communicate(timeout=10)
+            stop_emulator(process)
         controller = json.loads(stats_path.read_text())
     stack_ms = meter.latency_ns[: min(meter.count, len(meter.latency_ns))] / 1e6
     timing = report.timing

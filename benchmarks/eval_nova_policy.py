@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -38,7 +37,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from benchmarks.emulator import start_emulator  # noqa: E402
+from sim.nova_controller.process import start_emulator, stop_emulator  # noqa: E402
 from safety.events import SafetyState  # noqa: E402
 from stack.core.settings import from_dict  # noqa: E402
 from stack.config import RunConfig  # noqa: E402
@@ -48,12 +47,10 @@ from stack.run import build_parser, config_from_args, run_episode  # noqa: E402
 HOST = "127.0.0.1"
 
 
-def stop_emulator(process: subprocess.Popen, stats: Path) -> dict:
-    process.send_signal(signal.SIGTERM)
+def stop_and_read(process: subprocess.Popen, stats: Path) -> dict:
     try:
-        process.wait(timeout=20)
+        stop_emulator(process, timeout=20)
     except subprocess.TimeoutExpired:
-        process.kill()
         raise SystemExit("the emulator did not stop within 20 s of SIGTERM") from None
     return json.loads(stats.read_text())
 
@@ -80,7 +77,7 @@ def nova_episode(args, policy, seed: int, folder: Path) -> tuple[dict, dict]:
         result = run_episode(config_from_args(build_parser().parse_args(argv)), policy)
         wall = time.perf_counter() - start
     finally:
-        stats = stop_emulator(process, stats_path)
+        stats = stop_and_read(process, stats_path)
     timing, source = result.report.timing, result.source
     ages = source.observe.ages_s
     return stats, {
