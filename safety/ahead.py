@@ -6,13 +6,15 @@ made odd) from `tick mod s`, plus the last row. A plan that shifts one row per t
 checked once every s ticks (row r at tick k is time k + r + 1, and r = k mod s makes that 2k mod s, which covers
 every residue when s is odd); a plan that stands still is covered in s ticks too.
 
-Decimation: above `lookahead_rate_hz` (fast servo loops, CAN's 500 Hz) each pose of the lookahead is checked at that
-rate, not the servo rate: one check's rows (above, with the rotation counted in checks, tick // m, m = ceil(servo
-rate / lookahead rate)) are spread over the m ticks of its cycle, the p-th tick taking every m-th of them from the p-th.
-The cost per tick is then even (a cycle's rows all on one tick made that tick the loop's p99 at 500 Hz), and a breach
-ahead is still found within m ticks. The target and its stopping path, which carry the supervisor's invariant, are
-checked on every tick. A pose found near the boundary stays in force until a whole cycle has found none, so reduced
-speed does not flicker.
+Decimation: above `lookahead_rate_hz` (fast servo loops, CAN's 500 Hz) the rows are checked at that rate, not the
+servo rate, and evenly: with m = ceil(servo rate / lookahead rate) the K rows of a lookahead tick become K' =
+max(1, K // m) rows on every tick (1 at 500 Hz), the last row once per cycle of m ticks. Ticks then cost the same
+(all K rows on every m-th tick made those ticks the loop's p99 at 500 Hz), and the argument above holds with K': s =
+ceil(n / K') made odd, or n - 1 when that would pass n (a pose is n ticks in the horizon), so every planned pose is
+still checked while it is ahead. Fewer than one row a tick could not do that for a plan that advances a row a tick,
+hence the floor of 1 (above K x lookahead rate, at 1 kHz, that is more than the rate). The target and its stopping
+path, which carry the supervisor's invariant, are checked on every tick. A pose found near the boundary stays in
+force until a whole cycle of m ticks has found none, so reduced speed does not flicker.
 """
 
 from __future__ import annotations
@@ -33,7 +35,8 @@ class MotionAhead:
                  servo_period: float | None = None):
         self.envelope, self.q_low, self.q_high, self.config = envelope, q_low, q_high, config
         rate = 1.0 / servo_period if servo_period else config.lookahead_rate_hz
-        self.every = max(1, math.ceil(rate / config.lookahead_rate_hz - 1e-9))  # a check's rows over m ticks
+        self.every = max(1, math.ceil(rate / config.lookahead_rate_hz - 1e-9))  # m: servo ticks per lookahead cycle
+        self.per_tick = max(1, config.lookahead_checks // self.every)  # K': rows a tick
         self._ahead_near = self._cycle_near = False  # a lookahead pose was near: in the last whole cycle, in this one
         self._pose_near = False  # the last pose checked was near
         self.dof = len(q_low)
@@ -57,7 +60,7 @@ class MotionAhead:
         if phase == 0:
             self._cycle_near = False
         ahead = np.asarray(lookahead, dtype=float)
-        for row in self.rows(len(ahead), tick // self.every)[phase::self.every]:
+        for row in self.rows(len(ahead), tick):
             np.clip(ahead[row, : self.dof], self.q_low, self.q_high, out=self._pose)
             grip = min(max(float(ahead[row, self.dof]), 0.0), 1.0)
             breach = self._check_pose(self._pose, grip)
@@ -71,13 +74,14 @@ class MotionAhead:
 
     def rows(self, n: int, tick: int) -> list[int]:
         """The lookahead rows checked at `tick` out of `n` (see the module's docstring)."""
-        checks = self.config.lookahead_checks
+        checks = self.per_tick
         if n <= checks:
             return list(range(n))
         stride = math.ceil(n / checks)
-        stride += 1 - stride % 2
+        if stride % 2 == 0:
+            stride += 1 if stride < n else -1
         rows = list(range(tick % stride, n, stride))
-        if not rows or rows[-1] != n - 1:  # (a phase past the end when the odd stride exceeds n)
+        if tick % self.every == 0 and rows[-1] != n - 1:  # the newest row, once per cycle (stride <= n: rows)
             rows.append(n - 1)
         return rows
 

@@ -59,8 +59,8 @@ class CollisionConfig:
     table_z: float = 0.0  # m, height of the table top in the base frame (the base stands on it)
     lookahead_checks: int = 4  # rows of Proposal.lookahead checked per tick (evenly spaced, rotating)
     stop_path_checks: int = 3  # poses checked along the stopping path of every approved target
-    # Each lookahead row is checked at most this often (one check's rows spread over ceil(servo rate / this) ticks);
-    # the target and its stop path every tick whatever the rate. 125 Hz: all at the Nova's rate, a quarter at 500 Hz.
+    # Lookahead rows are checked at this rate, evenly: lookahead_checks // ceil(servo rate / this) a tick, at least 1;
+    # the target and its stop path every tick whatever the rate. 125 Hz: 4 a tick at the Nova's rate, 1 at 500 Hz.
     lookahead_rate_hz: float = 125.0
 
     def __post_init__(self):

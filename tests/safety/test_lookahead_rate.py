@@ -1,6 +1,6 @@
-"""Lookahead decimation (safety.collision.lookahead_rate_hz): above the rate one check's rows are spread over m ticks
-(each planned pose at the lookahead rate, the cost even per tick), the target and its stopping path are checked on
-every tick, and a pose found near stays in force until a whole cycle finds none."""
+"""Lookahead decimation (safety.collision.lookahead_rate_hz): above the rate the rows are checked at that rate and
+evenly (K // m a tick, at least one), the target and its stopping path on every tick, and a pose found near stays in
+force until a whole cycle of m ticks finds none."""
 
 import numpy as np
 import pytest
@@ -40,9 +40,11 @@ def _ahead(period, rate=125.0):
     return MotionAhead(_Envelope(), np.full(6, -3.0), np.full(6, 3.0), config, period)
 
 
-@pytest.mark.parametrize("period,every", [(0.008, 1), (0.004, 2), (0.002, 4), (0.001, 8), (None, 1)])
-def test_the_lookahead_runs_every_mth_tick(period, every):
-    assert _ahead(period).every == every
+@pytest.mark.parametrize("period,every,per_tick", [(0.008, 1, 4), (0.004, 2, 2), (0.002, 4, 1), (0.001, 8, 1),
+                                                  (None, 1, 4)])
+def test_the_rows_a_tick_are_the_checks_over_m_and_at_least_one(period, every, per_tick):
+    ahead = _ahead(period)
+    assert (ahead.every, ahead.per_tick) == (every, per_tick)
 
 
 def test_a_breach_ahead_is_found_within_m_ticks_and_one_in_the_target_on_every_tick():
@@ -50,34 +52,30 @@ def test_a_breach_ahead_is_found_within_m_ticks_and_one_in_the_target_on_every_t
     plan = np.zeros((10, 7))
     plan[-1, 0] = 0.8  # the last planned pose leaves the envelope
     found = [bool(ahead.check(_Still(np.zeros(6)), 1.0, plan, tick)) for tick in range(12)]
-    assert [sum(found[k:k + 4]) for k in range(0, 12, 4)] == [1, 1, 1]  # once in every cycle of m = 4 ticks
+    assert all(sum(found[k:k + 4]) >= 1 for k in range(0, 12, 4)) and sum(found) < 12  # within every cycle of 4
     at_target = [ahead.check(_Still(np.r_[0.8, np.zeros(5)]), 1.0, None, tick) for tick in range(8)]
     assert all("target leaves the safety envelope" in words for words in at_target)
 
 
 class _Counting(_Envelope):
     def __init__(self):
-        self.poses = []
+        self.poses = 0
 
     def check(self, q, gripper):
-        self.poses.append(float(q[0]))
+        self.poses += 1
         return super().check(q, gripper)
 
 
-def test_a_cycle_checks_one_checks_rows_spread_evenly_over_its_ticks():
+def test_at_500_hz_every_tick_checks_one_or_two_rows_not_five_on_every_fourth():
     envelope = _Counting()
     ahead = MotionAhead(envelope, np.full(6, -3.0), np.full(6, 3.0), CollisionConfig(), 0.002)
-    plan = np.zeros((40, 7))
-    plan[:, 0] = np.arange(40) * 1e-3  # each row tells which it is
+    plan = np.zeros((125, 7))
     per_tick = []
-    for tick in range(8):
-        envelope.poses.clear()
+    for tick in range(400):
+        envelope.poses = 0
         ahead.check(_Still(np.zeros(6)), 1.0, plan, tick)
-        per_tick.append([round(x * 1e3) for x in envelope.poses[1:]])  # after the target itself
-    for cycle in range(2):
-        spread = sorted(r for rows in per_tick[4 * cycle:4 * cycle + 4] for r in rows)
-        assert spread == ahead.rows(40, cycle)  # the same rows as one check at the lookahead rate
-    assert max(len(rows) for rows in per_tick) <= 2  # not 5 on one tick
+        per_tick.append(envelope.poses - 1)  # after the target itself
+    assert set(per_tick) <= {1, 2} and abs(np.mean(per_tick) - 5 / 4) < 0.05  # the rows of 125 Hz x 4, evenly
 
 
 def test_at_the_lookahead_rate_every_tick_checks_the_plan():
@@ -90,13 +88,13 @@ def test_at_the_lookahead_rate_every_tick_checks_the_plan():
 def test_near_ahead_stays_in_force_until_a_whole_cycle_finds_none():
     ahead = _ahead(0.002)
     plan = np.zeros((10, 7))
-    plan[-1, 0] = 0.4  # near, not a breach: the last row, checked on the cycle's last tick (phase 3)
+    plan[-1, 0] = 0.4  # near, not a breach: the last row, checked at each cycle's start
     near = []
     for tick in range(12):
         assert ahead.check(_Still(np.zeros(6)), 1.0, plan, tick) == ""
         near.append(ahead.near)
-    assert near == [False] * 3 + [True] * 9
-    plan[-1, 0] = 0.0  # the plan moved away: clear once the next whole cycle has found nothing
+    assert all(near)
+    plan[-1, 0] = 0.0  # the plan moved away at tick 12: clear at the end of that whole clean cycle (tick 15)
     near = []
     for tick in range(12, 20):
         ahead.check(_Still(np.zeros(6)), 1.0, plan, tick)
