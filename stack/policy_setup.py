@@ -20,7 +20,7 @@ from policies.checkpoint import load_checkpoint
 from stack.core.errors import ConfigError
 
 CHECKPOINTS = Path(policies.__file__).resolve().parent / "checkpoints"
-DEFAULT_CHECKPOINTS = {"R3": CHECKPOINTS / "r3_lowdim.pt"}  # task -> the checkpoint shipped for it
+DEFAULT_CHECKPOINTS = {"R1": CHECKPOINTS / "r1_lowdim.pt", "R3": CHECKPOINTS / "r3_lowdim.pt"}  # task -> shipped
 
 
 # The default policy is fastest on one torch thread (dispatch costs more than the work at its size), and a second
