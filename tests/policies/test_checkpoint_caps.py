@@ -11,6 +11,8 @@ from policies import checkpoint
 from policies.checkpoint import FORMAT, load_checkpoint
 from policies.config import BaseConfig
 from policies.errors import CheckpointError
+from sim.tasks import make_task
+from stack.policy_setup import DEFAULT_CHECKPOINTS
 
 SHIPPED = Path(__file__).resolve().parents[2] / "policies" / "checkpoints" / "r3_lowdim.pt"
 
@@ -43,3 +45,10 @@ def test_an_oversized_file_is_refused_unread(tmp_path, monkeypatch):
     monkeypatch.setattr(checkpoint, "MAX_FILE_BYTES", SHIPPED.stat().st_size - 1)
     with pytest.raises(CheckpointError, match="bytes, more than any policy checkpoint"):
         load_checkpoint(SHIPPED)
+
+
+@pytest.mark.parametrize("task", sorted(DEFAULT_CHECKPOINTS))
+def test_each_shipped_checkpoint_is_an_actmem_for_its_task(task):
+    loaded = load_checkpoint(DEFAULT_CHECKPOINTS[task])
+    assert loaded.plugin is not None and loaded.meta["task"] == task and loaded.meta["arm"] == "nova5"
+    assert loaded.meta["instruction"] == make_task(task).instruction and 0 < loaded.meta["step_limit"] <= 600
