@@ -1,31 +1,20 @@
 """Replay through the Nova emulator: the same log, streamed over the real V4 TCP protocol to `sim.nova_controller`."""
 
-import signal
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
 from logs.episode import load_episode
+from sim.nova_controller.process import start_emulator, stop_emulator
 from stack.replay import main
 
 
 @pytest.fixture
 def emulator():
-    process = subprocess.Popen([sys.executable, "-m", "sim.nova_controller", "--dashboard-port", "0",
-                                "--feedback-port", "0"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process, ports = start_emulator()
     try:
-        line = process.stdout.readline()
-        assert "dashboard" in line, process.stderr.read()
-        words = line.replace(",", "").split()
-        yield words[words.index("dashboard") + 1], words[words.index("feedback") + 1]
+        yield str(ports["dashboard"]), str(ports["feedback"])
     finally:
-        process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            process.kill()
+        stop_emulator(process, timeout=10)
 
 
 def test_replay_through_the_nova_emulator_tracks_the_twin_log(tmp_path, record, emulator, capsys):

@@ -23,6 +23,7 @@ from safety.config import SafetyConfig, WatchdogConfig
 from safety.supervisor import SafetySupervisor
 from sim.clock import TwinClock
 from sim.nova_controller import ControllerConfig, NovaController
+from sim.nova_controller.process import start_emulator, stop_emulator
 from sim.twin import Twin
 from sim.twin_driver import TwinDriver
 from stack.description import arm_spec
@@ -104,18 +105,14 @@ def test_stack_run_on_the_emulator_follows_the_direct_twin(tmp_path):
     python = sys.executable
     settings = tmp_path / "relaxed.toml"
     settings.write_text(RELAXED_TOML)
-    emulator = subprocess.Popen([python, "-m", "sim.nova_controller", "--dashboard-port", "0", "--feedback-port",
-                                 "0", "--enable-s", "0.05"], stdout=subprocess.PIPE, text=True)
+    emulator, ports = start_emulator("--enable-s", "0.05")
     try:
-        line = emulator.stdout.readline()
-        ports = dict(part.split() for part in line.split(": ", 1)[1].split(", "))
         nova = subprocess.run([python, "-m", "stack.run", "--robot", "nova", "--host", "127.0.0.1",
-                               "--dashboard-port", ports["dashboard"], "--feedback-port", ports["feedback"],
+                               "--dashboard-port", str(ports["dashboard"]), "--feedback-port", str(ports["feedback"]),
                                "--config", str(settings), "--log-dir", str(tmp_path / "nova")],
                               capture_output=True, text=True, timeout=120)
     finally:
-        emulator.terminate()
-        emulator.communicate(timeout=10)
+        stop_emulator(emulator, timeout=10)
     assert nova.returncode == 0, nova.stdout + nova.stderr
     assert "robot nova (nova5): finished" in nova.stdout and "safety: normal" in nova.stdout, nova.stdout
     sim = subprocess.run([python, "-m", "stack.run", "--robot", "sim", "--source", "scripted", "--no-cameras",
