@@ -59,16 +59,15 @@ _SAFETY_LEVELS = {"protective_stop": "error", "estop": "error", "reduced_speed":
 def _lower_this_thread_priority(priority: str) -> None:
     """Let the servo thread win the CPU over the calling (writer) thread. The writer yields the interpreter lock after
     every item, so what is left between the two is the CPU itself: on 2 busy cores (cameras, encoding) recording
-    added ~1 ms to the servo's p99 lateness at normal priority, ~0.5 ms at nice +10 ("low") and at most ~0.1 ms
-    under SCHED_IDLE ("idle"), which still left the writer enough idle time to drop nothing. Linux applies both to one
-    thread; elsewhere they would change the whole process, so they are skipped."""
+    added ~1 ms to the servo's p99 lateness at normal priority, ~0.5 ms at nice +10 ("low"). Not SCHED_IDLE, though
+    it measured best on a quiet machine: with two other busy processes the idle writer got no CPU for tenths of a
+    second while it held the interpreter lock, and the servo thread waited on it (193 missed ticks in 6 s, lateness
+    p99 224 ms, 2 minutes to close the log; nice +10: 6 missed, 6.9 ms). Linux renices the one thread; elsewhere
+    that would change the whole process, so it is skipped."""
     if priority == "normal" or not sys.platform.startswith("linux"):
         return
     tid = threading.get_native_id()
-    if priority == "idle":
-        os.sched_setscheduler(tid, os.SCHED_IDLE, os.sched_param(0))
-    else:
-        os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + 10))
+    os.setpriority(os.PRIO_PROCESS, tid, min(19, os.getpriority(os.PRIO_PROCESS, tid) + 10))
 
 
 class Recorder:

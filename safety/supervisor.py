@@ -30,7 +30,7 @@ from safety.speed import SpeedGovernor
 from safety.stopping import StopPlan
 from safety.watchdog import FeedbackWatchdog, PolicyWatchdog
 from stack.description import ArmSpec
-from stack.core.errors import SafetyStop, StackError
+from stack.core.errors import EStopEngaged, SafetyStop, StackError
 from stack.core.proposal import Proposal
 
 __all__ = ["SafetyConfig", "SafetyEvent", "SafetyState", "SafetySupervisor"]
@@ -149,6 +149,9 @@ class SafetySupervisor:
         self._driver_lost = True
         self._stopping = False
         if self.state is SafetyState.ESTOP:
+            return
+        if isinstance(error, EStopEngaged):  # the hardware has halted the arm; nothing to ask of the controller
+            self._to(SafetyState.ESTOP, tick, "estop", f"the arm's own e-stop is engaged ({error})")
             return
         reason = f"driver failed: {type(error).__name__}: {error}"
         try:

@@ -6,7 +6,7 @@ meaning and the command that caused it, so a log line says what the controller o
 
 from __future__ import annotations
 
-from stack.core.errors import ProtocolError
+from stack.core.errors import EStopEngaged, ProtocolError
 
 OK = 0
 EXECUTION_FAILED = -1
@@ -61,7 +61,13 @@ def meaning(error_id: int) -> str:
     return f"undocumented ErrorID {error_id}"
 
 
+class EStopRefusal(ProtocolError, EStopEngaged):
+    """ErrorID -3: the controller refused a command because its e-stop is pressed."""
+
+
 def raise_for(error_id: int, command: str) -> None:
-    """Raise ProtocolError(error_id, meaning, command) unless the controller accepted the command."""
+    """Raise ProtocolError(error_id, meaning, command) unless the controller accepted the command (EStopRefusal for
+    -3, so the supervisor knows the arm is e-stopped even before the feedback says so)."""
     if error_id != OK:
-        raise ProtocolError(error_id, meaning(error_id), command)
+        kind = EStopRefusal if error_id == ESTOP_PRESSED else ProtocolError
+        raise kind(error_id, meaning(error_id), command)

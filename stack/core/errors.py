@@ -39,6 +39,11 @@ class ProtocolError(DriverFault):
         super().__init__(f"controller replied ErrorID {error_id}{where}: {meaning}")
 
 
+class EStopEngaged(DriverFault):
+    """The arm's own emergency stop is engaged (its button, a safety input) and its hardware has halted it. The
+    supervisor records an e-stop whichever told the stack first: this error or the feedback's robot mode."""
+
+
 class SafetyStop(StackError, RuntimeError):
     """The safety supervisor stopped the arm; carries the reason."""
 

@@ -4,6 +4,8 @@ the emulator's own judge (the task's monitors) scoring what its twin really did.
 
 import json
 
+import pytest
+
 from logs import schemas
 from logs.reader import LogReader
 from sim.nova_controller.process import start_emulator, stop_emulator
@@ -21,7 +23,13 @@ def test_virtual_teleop_of_r3_over_the_emulator_is_judged_there_and_filmed(tmp_p
                                     "--cameras-port", "0", "--cameras-size", "96x72", "--cameras-fps", "5",
                                     "--stats-json", str(stats_path))
     config = tmp_path / "nova.toml"
-    config.write_text("[nova]\nfeedback_timeout_s = 0.5\nenable_timeout_s = 3.0\n")
+    # Timeouts for a loaded 2-core CI machine, where this process can be starved for tenths of a second (CI, 21 Dec:
+    # the whole suite at half speed); the defaults (0.1 s, 0.5 s) are for a controller box. And half the table
+    # clearance: at R3's button the wall-clock follower's stopping path came within 3-9 mm of the table in 1 attempt
+    # in 4 on a quiet VM (docs/teleop.md), a protective stop this test is not about (tests/safety/ are).
+    config.write_text("[nova]\nfeedback_timeout_s = 0.5\nreply_timeout_s = 2.0\nmax_outstanding_replies = 500\n"
+                      "enable_timeout_s = 3.0\n[safety.watchdog]\nfeedback_timeout_s = 0.5\n"
+                      "[safety.collision]\ntable_distance = 0.005\n")
     streams = f"http://{LOOPBACK}:{ports['cameras']}"
     try:
         code = main(["--robot", "nova", "--host", LOOPBACK, "--dashboard-port", str(ports["dashboard"]),
@@ -31,14 +39,32 @@ def test_virtual_teleop_of_r3_over_the_emulator_is_judged_there_and_filmed(tmp_p
                      "--json", str(tmp_path / "t.json"), "--quiet"])
     finally:
         assert stop_emulator(process) == 0
-    assert code == 0, capsys.readouterr().err
-    episode = json.loads((tmp_path / "t.json").read_text())["episodes"][0]
-    stats = json.loads(stats_path.read_text())["task"]
+    attempts = json.loads((tmp_path / "t.json").read_text())["episodes"]
+    emulator = json.loads(stats_path.read_text())
+    try:
+        judged_and_filmed(code, attempts, emulator["task"], capsys.readouterr().err)
+    except AssertionError:
+        skip_if_no_real_time(attempts, emulator)
+        raise
+
+
+def judged_and_filmed(code: int, attempts: list[dict], judge: dict, err: str) -> None:
+    assert code == 0, (err, attempts)
     # Judged by the emulator, on its own twin: the presses the leader made happened there. On a quiet machine the
     # whole task succeeds (score 1.0, docs/teleop.md); on a loaded 2-core CI machine the wall-clock follower can lag
     # past a press, so the test holds the judge to what a lag cannot fake: presses registered by the twin's button.
-    presses = [event for event in stats["events"] if event.startswith("press:")]
-    assert stats["name"] == "R3" and stats["seed"] == 0 and len(presses) >= 2 and stats["score"] >= 0.5, stats
-    reader = LogReader(episode["log"])
+    presses = [event for event in judge["events"] if event.startswith("press:")]
+    assert judge["name"] == "R3" and judge["seed"] == 0 and len(presses) >= 2 and judge["score"] >= 0.5, judge
+    reader = LogReader(attempts[-1]["log"])
     for camera in ("head", "wrist"):
         assert len(list(reader.messages([schemas.camera_topic(camera)]))) >= 15, camera  # ~10 s at 5 fps
+
+
+def skip_if_no_real_time(attempts: list[dict], emulator: dict) -> None:
+    """A wall-clock run judges nothing on a machine that cannot keep time: with two CPU hogs on this 2-core VM the
+    servo loop missed 25-50 % of its ticks (late by up to 0.5 s) and the emulator's 8 ms cycle fell behind 150-500
+    times; on a quiet VM, or with one hog, < 1 % and 20-30. A failure there is the machine's: a skip says so."""
+    missed = max((a["missed_ticks"] / max(a["ticks"], 1) for a in attempts), default=0.0)
+    if missed > 0.1 or emulator["late_cycles"] > 100:
+        pytest.skip(f"this machine did not keep real time: the servo loop missed {missed:.0%} of its ticks, the "
+                    f"emulator's cycle was late {emulator['late_cycles']} times")

@@ -231,7 +231,7 @@ def test_a_stalled_writer_never_blocks_the_servo_thread_and_drops_are_counted(tm
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="per-thread scheduling is Linux's")
-@pytest.mark.parametrize("priority", ["idle", "low", "normal"])
+@pytest.mark.parametrize("priority", ["low", "normal"])
 def test_the_writer_thread_alone_yields_the_cpu_to_the_servo_thread(tmp_path, priority):
     me = threading.get_native_id()
     own_policy, own_nice = os.sched_getscheduler(me), os.getpriority(os.PRIO_PROCESS, me)
@@ -239,8 +239,7 @@ def test_the_writer_thread_alone_yields_the_cpu_to_the_servo_thread(tmp_path, pr
                         LogConfig(writer_priority=priority)).start()
     try:
         writer = recorder._thread.native_id
-        expected = {"idle": (os.SCHED_IDLE, own_nice), "low": (own_policy, min(19, own_nice + 10)),
-                    "normal": (own_policy, own_nice)}[priority]
+        expected = {"low": (own_policy, min(19, own_nice + 10)), "normal": (own_policy, own_nice)}[priority]
         deadline = time.monotonic() + 5.0
         seen = lambda: (os.sched_getscheduler(writer), os.getpriority(os.PRIO_PROCESS, writer))  # noqa: E731
         while seen() != expected and time.monotonic() < deadline:
@@ -251,7 +250,7 @@ def test_the_writer_thread_alone_yields_the_cpu_to_the_servo_thread(tmp_path, pr
             recorder.log_event(i, "info", f"event {i}")
     finally:
         stats = recorder.close()
-    assert stats.dropped == 0 and stats.messages.get(schemas.LOG) == 50  # an idle-priority writer still writes
+    assert stats.dropped == 0 and stats.messages.get(schemas.LOG) == 50  # a reniced writer still writes
 
 
 def _drain(fd, out):
@@ -278,5 +277,6 @@ def test_bad_log_level_and_bad_config_name_the_field(tmp_path):
         from_dict(LogConfig, {"flush_period_s": 5.0})
     with pytest.raises(ConfigError, match="log.queue_size"):
         LogConfig(queue_size=1)
-    with pytest.raises(ConfigError, match="log.writer_priority"):
-        from_dict(LogConfig, {"writer_priority": "realtime"}, prefix="log")
+    for priority in ("realtime", "idle"):  # idle: starved holding the interpreter lock under load (docs/logs.md)
+        with pytest.raises(ConfigError, match="log.writer_priority"):
+            from_dict(LogConfig, {"writer_priority": priority}, prefix="log")

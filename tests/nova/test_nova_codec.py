@@ -9,7 +9,7 @@ from drivers.dobot import error_ids
 from drivers.dobot.commands import (CommandFramer, format_command, format_number, joints_from_deg, joints_to_deg,
                                     parse_command, pose_from_mm_deg, pose_to_mm_deg, servo_j)
 from drivers.dobot.replies import ReplyFramer, format_reply, parse_reply
-from stack.core.errors import DriverFault, ProtocolError
+from stack.core.errors import DriverFault, EStopEngaged, ProtocolError
 
 angles = st.floats(-360, 360, allow_nan=False)
 
@@ -100,6 +100,7 @@ def test_every_error_id_raises_with_its_documented_meaning(error_id, meaning):
     assert (caught.value.error_id, caught.value.meaning, caught.value.command) == (error_id, meaning, "Cmd(1)")
     assert meaning in str(caught.value) and "Cmd(1)" in str(caught.value)
     assert isinstance(caught.value, DriverFault)
+    assert isinstance(caught.value, EStopEngaged) == (error_id == -3)  # only -3 says the arm's e-stop is down
 
 
 def test_error_id_zero_is_accepted():
