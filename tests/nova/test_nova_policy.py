@@ -67,9 +67,13 @@ def r3_emulator():
             server.stop()
 
 
-def nova_args(tmp_path, controller, server, checkpoint, *extra, watchdog_s=1.0):
-    config = tmp_path / "nova.toml"  # 0.5 s feedback slack: a loaded machine can starve the in-process emulator
-    config.write_text("[nova]\nfeedback_timeout_s = 0.5\nenable_timeout_s = 3.0\n"
+def nova_args(tmp_path, controller, server, checkpoint, *extra, watchdog_s=3.0):
+    # 0.5 s feedback and 2 s reply slack: a loaded machine can starve the in-process emulator; and 3 s for a chunk
+    # (default 1 s): on CI (21 Dec), and in 1 run of 6 with two CPU hogs here, the first chunk waited past 1 s for
+    # the starved renderer's frames. The tests of the watchdog itself pass their own.
+    config = tmp_path / "nova.toml"
+    config.write_text("[nova]\nfeedback_timeout_s = 0.5\nreply_timeout_s = 2.0\nmax_outstanding_replies = 500\n"
+                      "enable_timeout_s = 3.0\n"
                       f"[safety.watchdog]\nfeedback_timeout_s = 0.5\npolicy_timeout_s = {watchdog_s}\n")
     return ["--robot", "nova", "--source", "policy", "--task", "R3", "--seed", str(SEED), "--checkpoint",
             str(checkpoint), "--host", LOOPBACK, "--dashboard-port", str(controller.dashboard_port),
@@ -90,7 +94,7 @@ def test_an_image_policy_drives_the_nova_from_the_emulators_cameras(tmp_path, r3
     monkeypatch.setattr(PolicyRunner, "act", recording_act)
     args = nova_args(tmp_path, controller, server, image_checkpoint(tmp_path, step_limit=30), "--rtc")
     result = run_episode(config_from_args(build_parser().parse_args(args)))
-    assert result.report.finished and result.supervisor.state.moving_allowed
+    assert result.report.finished and result.supervisor.state.moving_allowed, result.supervisor.events
     assert result.task is None and "controller's judge" in result.task_note  # judged there, not here
     source = result.source
     # B = 30 steps, s = 10: queries at steps 0, 10, 20 (fewer if a loaded machine makes the first one very late),
@@ -121,7 +125,9 @@ def test_an_image_policy_drives_the_nova_from_the_emulators_cameras(tmp_path, r3
     # followed them (the emulator's twin, which its judge watched, is where the stack measured it)
     moved = np.abs(ticks.approved[:, :6] - ticks.approved[0, :6]).max()
     assert moved > np.radians(0.3), moved
-    assert np.abs(ticks.q[-1, :6] - ticks.approved[-1, :6]).max() < np.radians(0.5)
+    # within 0.2 s of the targets: a loaded machine starves the in-process emulator (as in test_nova_trajectory.py)
+    lag = np.abs(ticks.q[-1, :6] - ticks.approved[-25:, :6]).max(axis=1).min()
+    assert lag < np.radians(0.5), np.degrees(lag)
     np.testing.assert_allclose(judge.twin.data.qpos[:6], ticks.q[-1, :6], atol=np.radians(0.5))
     assert np.abs(judge.twin.data.qpos[:6] - start_q).max() > np.radians(0.2)
     stats = judge.stats()
