@@ -27,7 +27,7 @@ class LogConfig:
     compression: Literal["zstd", "lz4", "none"] = "zstd"
     # the writer thread's CPU priority (Linux; elsewhere "normal"): "low" renices it +10, "normal" leaves it at the
     # servo thread's. No SCHED_IDLE: with other processes busy it starved holding the interpreter lock and stalled the
-    # servo loop for up to 0.2 s. docs/logs.md has the figures.
+    # servo loop for tenths of a second. docs/logs.md has the figures.
     writer_priority: Literal["low", "normal"] = "low"
     # the rig calibration file (stack/description/rig.py): logged CameraCalibration and optical frames come from it
     # for the cameras it holds; "" = the MJCF's cameras (a centred pinhole of the declared fovy)
