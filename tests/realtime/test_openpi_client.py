@@ -90,4 +90,6 @@ def test_openpi_client_works_unchanged(openpi_python, tmp_path):
                           objects=rng.normal(size=7).astype(np.float32))
         if k:
             local.feed_executed(np.asarray(out["actions"][k - 1], np.float32)[:10], np.ones(10, bool))
-        np.testing.assert_array_equal(np.asarray(actions, np.float32), local.act(obs))
+        # float32 rounding apart: CI with a busy core beside it gave 4e-9 differences (the math library picks its
+        # threads by load, so sums add in another order); a wrong seed or a missed feed is ~1e-2 off
+        np.testing.assert_allclose(np.asarray(actions, np.float32), local.act(obs), rtol=0, atol=1e-6)
