@@ -10,6 +10,7 @@ from logs import schemas
 from logs.reader import LogReader
 from sim.nova_controller.process import start_emulator, stop_emulator
 from stack.teleop.__main__ import main
+from tests import loaded_machine
 
 from .conftest import LOOPBACK
 
@@ -23,13 +24,11 @@ def test_virtual_teleop_of_r3_over_the_emulator_is_judged_there_and_filmed(tmp_p
                                     "--cameras-port", "0", "--cameras-size", "96x72", "--cameras-fps", "5",
                                     "--stats-json", str(stats_path))
     config = tmp_path / "nova.toml"
-    # Timeouts for a loaded 2-core CI machine, where this process can be starved for tenths of a second (CI, 21 Dec:
-    # the whole suite at half speed); the defaults (0.1 s, 0.5 s) are for a controller box. And no table clearance
-    # beyond contact: at R3's button the wall-clock follower's stopping path came within 8 mm of the table in 2
-    # first attempts of 7 on a quiet VM, within 3-4 mm with two CPU hogs beside it (docs/teleop.md), a protective stop
-    # this test is not about (tests/safety/ are); after it the next attempt plays another seed than the scene's.
-    config.write_text("[nova]\nfeedback_timeout_s = 0.5\nreply_timeout_s = 2.0\nmax_outstanding_replies = 500\n"
-                      "enable_timeout_s = 3.0\n[safety.watchdog]\nfeedback_timeout_s = 0.5\n"
+    # Timeouts for a loaded machine, and no table clearance beyond contact: at R3's button the wall-clock follower's
+    # stopping path came within 8 mm of the table in 2 first attempts of 7 on a quiet VM, within 3-4 mm with two CPU
+    # hogs beside it (docs/teleop.md), a protective stop this test is not about (tests/safety/ are); after it the
+    # next attempt plays another seed than the scene's.
+    config.write_text(loaded_machine.NOVA_TOML + "[safety.watchdog]\nfeedback_timeout_s = 0.5\n"
                       "[safety.collision]\ntable_distance = 0.0\n")
     streams = f"http://{LOOPBACK}:{ports['cameras']}"
     try:

@@ -25,6 +25,7 @@ from sim.nova_controller.task_scene import TaskJudge
 from stack.description import arm_spec
 from stack.run import build_parser, config_from_args, main, run_episode
 
+from tests import loaded_machine
 from tests.torch_helpers import one_torch_thread, randomize  # noqa: F401 (autouse: one torch thread per test)
 
 LOOPBACK = "127.0.0.1"
@@ -68,12 +69,11 @@ def r3_emulator():
 
 
 def nova_args(tmp_path, controller, server, checkpoint, *extra, watchdog_s=3.0):
-    # 0.5 s feedback and 2 s reply slack: a loaded machine can starve the in-process emulator; and 3 s for a chunk
-    # (default 1 s): on CI (21 Dec), and in 1 run of 6 with two CPU hogs here, the first chunk waited past 1 s for
-    # the starved renderer's frames. The tests of the watchdog itself pass their own.
+    # A loaded machine can starve the in-process emulator; and 3 s for a chunk (default 1 s): on CI (21 Dec), and in
+    # 1 run of 6 with two CPU hogs here, the first chunk waited past 1 s for the starved renderer's frames. The
+    # tests of the watchdog itself pass their own.
     config = tmp_path / "nova.toml"
-    config.write_text("[nova]\nfeedback_timeout_s = 0.5\nreply_timeout_s = 2.0\nmax_outstanding_replies = 500\n"
-                      "enable_timeout_s = 3.0\n"
+    config.write_text(loaded_machine.NOVA_TOML +
                       f"[safety.watchdog]\nfeedback_timeout_s = 0.5\npolicy_timeout_s = {watchdog_s}\n")
     return ["--robot", "nova", "--source", "policy", "--task", "R3", "--seed", str(SEED), "--checkpoint",
             str(checkpoint), "--host", LOOPBACK, "--dashboard-port", str(controller.dashboard_port),
