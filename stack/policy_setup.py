@@ -2,8 +2,8 @@
 
 A checkpoint trained on a `sim.demos` set carries that set's task, instruction, step limit B and action rate in its
 meta (policies/train.py); they are checked here, so a checkpoint for another task, or one that holds no plug-in when
-ActMem is asked for, is refused with what to do instead. The shipped default for R3 lives in
-policies/checkpoints/ (how it was made: docs/default-policy.md).
+ActMem is asked for, is refused with what to do instead. The shipped checkpoints for R1-R4 (R3 the default) live in
+policies/checkpoints/ (how they were made: docs/default-policy.md).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from policies.checkpoint import load_checkpoint
 from stack.core.errors import ConfigError
 
 CHECKPOINTS = Path(policies.__file__).resolve().parent / "checkpoints"
-DEFAULT_CHECKPOINTS = {"R1": CHECKPOINTS / "r1_lowdim.pt", "R3": CHECKPOINTS / "r3_lowdim.pt"}  # task -> shipped
+DEFAULT_CHECKPOINTS = {task: CHECKPOINTS / f"{task.lower()}_lowdim.pt" for task in ("R1", "R2", "R3", "R4")}  # shipped
 
 
 # The default policy is fastest on one torch thread (dispatch costs more than the work at its size), and a second
