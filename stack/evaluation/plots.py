@@ -24,7 +24,8 @@ def bar_chart(summary: dict, path: Path, title: str = "") -> Path:
     group = max(60, 26 * len(variants) + 24)
     width = left + right + group * len(tasks)
     legend_rows = (len(variants) + 2) // 3
-    image = np.full((top + plot_h + bottom + 22 * legend_rows, max(width, 520), 3), 255, np.uint8)
+    title_w = cv2.getTextSize(title, _FONT, 0.6, 1)[0][0] + 20 if title else 0  # 10 px either side
+    image = np.full((top + plot_h + bottom + 22 * legend_rows, max(width, 520, title_w), 3), 255, np.uint8)
     cv2.putText(image, title, (10, 28), _FONT, 0.6, _TEXT, 1, cv2.LINE_AA)
     y0 = top + plot_h
     for pct in range(0, 101, 20):
