@@ -13,6 +13,7 @@ _COLOURS = [(200, 120, 40), (60, 160, 240), (90, 170, 90), (60, 60, 200), (170, 
             (130, 130, 130), (20, 100, 160), (160, 160, 40), (100, 60, 30), (200, 200, 120)]  # BGR
 _TEXT, _AXES, _GRID = (30, 30, 30), (120, 120, 120), (225, 225, 225)
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
+PLOT_HEIGHT = 320  # px from 0 to 100 %
 
 
 def bar_chart(summary: dict, path: Path, title: str = "") -> Path:
@@ -20,11 +21,11 @@ def bar_chart(summary: dict, path: Path, title: str = "") -> Path:
     variants: list[str] = []
     for entry in summary.values():
         variants += [v for v in entry["variants"] if v not in variants]
-    left, right, top, bottom, plot_h = 70, 30, 60, 90, 320
+    left, right, top, bottom, plot_h = 70, 30, 60, 90, PLOT_HEIGHT
     group = max(60, 26 * len(variants) + 24)
     width = left + right + group * len(tasks)
     legend_rows = (len(variants) + 2) // 3
-    title_w = cv2.getTextSize(title, _FONT, 0.6, 1)[0][0] + 20 if title else 0  # 10 px either side
+    title_w = cv2.getTextSize(title, _FONT, 0.6, 1)[0][0] + 20  # 10 px either side
     image = np.full((top + plot_h + bottom + 22 * legend_rows, max(width, 520, title_w), 3), 255, np.uint8)
     cv2.putText(image, title, (10, 28), _FONT, 0.6, _TEXT, 1, cv2.LINE_AA)
     y0 = top + plot_h

@@ -1,9 +1,9 @@
-"""The protocol's bar chart: every bar, whisker and the title inside the image."""
+"""The protocol's bar chart: the title inside the image, bars as tall as the success rates."""
 
 import cv2
 import numpy as np
 
-from stack.evaluation.plots import bar_chart
+from stack.evaluation.plots import _COLOURS, PLOT_HEIGHT, bar_chart
 
 
 def _summary(rates):
@@ -22,6 +22,7 @@ def test_a_long_title_widens_the_image_instead_of_running_off_its_edge(tmp_path)
 
 def test_bar_heights_follow_the_success_rates(tmp_path):
     image = cv2.imread(str(bar_chart(_summary({"actmem": 0.8, "base": 0.2}), tmp_path / "c.png")))
-    blue = np.all(image == (200, 120, 40), axis=2)  # the first variant's colour (BGR)
-    orange = np.all(image == (60, 160, 240), axis=2)
-    assert blue.sum(axis=0).max() == int(320 * 0.8) + 1 and orange.sum(axis=0).max() == int(320 * 0.2) + 1  # px
+    first = np.all(image == _COLOURS[0], axis=2)  # each variant's bar colour
+    second = np.all(image == _COLOURS[1], axis=2)
+    assert first.sum(axis=0).max() == int(PLOT_HEIGHT * 0.8) + 1  # px, the column through the bar
+    assert second.sum(axis=0).max() == int(PLOT_HEIGHT * 0.2) + 1
