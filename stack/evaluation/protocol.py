@@ -170,10 +170,18 @@ def run_config(job: Job, policy, base_only: bool, image_size=None):
         "loop": {"max_duration_s": max(60.0, limit / policy.runner.action_rate_hz + 5.0)}})
 
 
+def math_kernels() -> str:
+    """The torch build and CPU vector kernels this process runs policies with. An evaluation repeats exactly on one
+    machine, but AVX2 and AVX-512 kernels round differently and a closed loop amplifies it (docs/evaluation.md)."""
+    import torch
+
+    return f"torch {torch.__version__}, {torch.backends.cpu.get_cpu_capability()}"
+
+
 def record(job: Job, outcome, wall_s: float) -> dict:
     base = {"key": job.key, "task": job.task, "variant": job.variant, "train_seed": job.train_seed,
             "eval_seed": job.eval_seed, "trial": job.trial, "seed": job.seed, "checkpoint": job.checkpoint,
-            "arm": job.arm, "wall_s": round(wall_s, 3)}
+            "arm": job.arm, "wall_s": round(wall_s, 3), "kernels": math_kernels()}
     if isinstance(outcome, BaseException):
         return base | {"policy": variant(job.variant).label, "success": False, "score": 0.0,
                        "error": f"seed {job.seed}: {type(outcome).__name__}: {outcome}"}

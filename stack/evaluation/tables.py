@@ -45,7 +45,8 @@ def summarize(records: list[dict]) -> dict:
                 "successes": wins, "success_rate": wins / len(rows), "wilson95": [low, high],
                 "train_seed_rates": rates, "train_seed_std": float(np.std(rates)) if len(rates) > 1 else None,
                 "mean_score": float(np.mean([r.get("score") or 0.0 for r in rows])),
-                "errors": sum(r.get("error") is not None for r in rows)}
+                "errors": sum(r.get("error") is not None for r in rows),
+                "kernels": sorted({r["kernels"] for r in rows if r.get("kernels")})}
     return out
 
 
@@ -62,6 +63,12 @@ def markdown(summary: dict) -> str:
             parts.append(f"| {row['label']} | {row['successes']}/{row['episodes']} ({100 * row['success_rate']:.1f} %)"
                          f" | {100 * low:.1f}..{100 * high:.1f} % | {seeds} % | {row['mean_score']:.3f} | "
                          f"{row['episodes']} | {row['errors']} |")
+        kernels = sorted({k for row in entry["variants"].values() for k in row.get("kernels", [])})
+        if len(kernels) > 1:
+            parts.append(f"\nMixed math kernels ({'; '.join(kernels)}): these rows do not compare episode for "
+                         "episode; rerun them on one machine (or one ATEN_CPU_CAPABILITY).")
+        elif kernels:
+            parts.append(f"\nMath kernels: {kernels[0]}.")
         parts.append("")
     return "\n".join(parts)
 

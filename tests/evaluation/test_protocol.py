@@ -1,6 +1,6 @@
 """The protocol (stack/evaluation/): Wilson intervals, the plan's seeds, lockstep episodes equal to one-at-a-time
 ones with one batched policy call per round, the command end to end (worker processes, resume, tables, figures,
-the JSON contract) and the refusal of a task without a trained checkpoint."""
+the JSON contract, the math kernels each table ran on) and the refusal of a task without a trained checkpoint."""
 
 import json
 
@@ -9,8 +9,9 @@ import pytest
 
 from stack.evaluate import main as evaluate_main
 from stack.evaluation.lockstep import run_lockstep
-from stack.evaluation.protocol import Job, ProtocolConfig, plan, record, run_config, shards
-from stack.evaluation.tables import summarize, wilson
+from stack.core.errors import SafetyStop
+from stack.evaluation.protocol import Job, ProtocolConfig, math_kernels, plan, record, run_config, shards
+from stack.evaluation.tables import markdown, summarize, wilson
 from stack.policy_setup import load_policy
 from stack.run import run_episode
 from tests.realtime.helpers import toy_checkpoint
@@ -120,6 +121,7 @@ def test_the_command_runs_resumes_and_writes_the_tables(tmp_path, capsys):
     assert sorted(r["seed"] for r in rows["ActMem"]) == [1000, 1001, 2000, 2001]
     summary = json.loads((out / "summary.json").read_text())
     assert summary["R3"]["variants"]["actmem"]["episodes"] == 4
+    assert summary["R3"]["variants"]["base"]["kernels"] == [math_kernels()]  # the workers' kernels, recorded
     assert (out / "summary.md").read_text().startswith("### R3") and (out / "success_R.png").stat().st_size > 1000
     assert evaluate_main(args) == 0  # a rerun: nothing left to do
     again = capsys.readouterr().out
@@ -142,11 +144,21 @@ def test_a_task_without_a_trained_checkpoint_is_refused_naming_what_to_train(tmp
 
 def test_a_failed_episode_is_a_record_not_a_crash():
     job = Job("R3", "actmem", 0, 0, 0, 7, "x.pt", 0, "nova5")
-    from stack.core.errors import SafetyStop
-
     r = record(job, SafetyStop("the arm was stopped"), 0.1)
     assert r["success"] is False and "SafetyStop" in r["error"] and r["policy"] == "ActMem"
     assert summarize([r])["R3"]["variants"]["actmem"]["errors"] == 1
+
+
+def test_a_table_says_which_math_kernels_ran_it_and_warns_when_they_differ():
+    import torch
+
+    job = Job("R3", "actmem", 0, 0, 0, 7, "x.pt", 0, "nova5")
+    here = record(job, SafetyStop("stop"), 0.1)
+    assert here["kernels"].endswith(torch.backends.cpu.get_cpu_capability())
+    assert f"Math kernels: {here['kernels']}." in markdown(summarize([here]))
+    elsewhere = here | {"variant": "base", "kernels": "torch 2.13.0+cpu, AVX2"}
+    text = markdown(summarize([here, elsewhere]))
+    assert "Mixed math kernels" in text and "AVX2" in text and "ATEN_CPU_CAPABILITY" in text
 
 
 def test_each_episode_is_on_disk_as_it_ends_even_if_its_shard_then_crashes(tmp_path, monkeypatch):
