@@ -20,7 +20,8 @@ from policies.checkpoint import load_checkpoint
 from stack.core.errors import ConfigError
 
 CHECKPOINTS = Path(policies.__file__).resolve().parent / "checkpoints"
-DEFAULT_CHECKPOINTS = {task: CHECKPOINTS / f"{task.lower()}_lowdim.pt" for task in ("R1", "R2", "R3", "R4", "T6")}  # shipped
+SHIPPED_TASKS = ("R1", "R2", "R3", "R4", "T6")  # each has policies/checkpoints/<task>_lowdim.pt
+DEFAULT_CHECKPOINTS = {task: CHECKPOINTS / f"{task.lower()}_lowdim.pt" for task in SHIPPED_TASKS}
 
 
 # The default policy is fastest on one torch thread (dispatch costs more than the work at its size), and a second

@@ -156,9 +156,9 @@ def test_a_table_says_which_math_kernels_ran_it_and_warns_when_they_differ():
     here = record(job, SafetyStop("stop"), 0.1)
     assert here["kernels"].endswith(torch.backends.cpu.get_cpu_capability())
     assert f"Math kernels: {here['kernels']}." in markdown(summarize([here]))
-    elsewhere = here | {"variant": "base", "kernels": "torch 2.13.0+cpu, AVX2"}
+    elsewhere = here | {"variant": "base", "kernels": "torch 0.0 (another machine), AVX2"}
     text = markdown(summarize([here, elsewhere]))
-    assert "Mixed math kernels" in text and "AVX2" in text and "ATEN_CPU_CAPABILITY" in text
+    assert "Mixed math kernels" in text and "another machine" in text and "ATEN_CPU_CAPABILITY" in text
 
 
 def test_each_episode_is_on_disk_as_it_ends_even_if_its_shard_then_crashes(tmp_path, monkeypatch):
