@@ -6,6 +6,7 @@ import datetime
 import importlib.metadata
 import platform
 import subprocess
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -72,7 +73,11 @@ def new_log_path(directory: Path | str, robot: str) -> Path:
 
 
 def software_versions() -> dict[str, str]:
+    """Package versions, plus the CPU vector kernels torch chose: AVX2 and AVX-512 round differently and a closed
+    loop amplifies it, so a policy's replay on another machine needs both to repeat (docs/evaluation.md)."""
     versions = {"python": platform.python_version(), "platform": platform.platform()}
+    torch = sys.modules.get("torch")  # only a policy loads it; importing it here would cost every log ~1 s
+    versions["torch_cpu_kernels"] = torch.backends.cpu.get_cpu_capability() if torch else "torch not loaded"
     for package in _PACKAGES:
         try:
             versions[package] = importlib.metadata.version(package)

@@ -14,7 +14,7 @@ from mcap.reader import make_reader
 
 from logs import schemas
 from logs.encode import decode_jpeg
-from logs.metadata import EpisodeInfo
+from logs.metadata import EpisodeInfo, software_versions
 from logs.reader import LogReader
 from logs.recorder import LogConfig, Recorder
 from sim.twin import Twin
@@ -113,6 +113,15 @@ def test_metadata_says_what_ran_and_how_it_ended(recorded):
     assert reader.metadata["outcome"]["dropped"] == "0"
     assert reader.metadata["versions"]["mujoco"] != "not installed"
     assert json.loads(reader.attachments["config.json"]) == {"test": True}
+
+
+def test_versions_name_the_cpu_kernels_a_loaded_policy_runs_on(monkeypatch):
+    import torch
+
+    assert software_versions()["torch_cpu_kernels"] == torch.backends.cpu.get_cpu_capability()
+    monkeypatch.delitem(sys.modules, "torch")  # a log of a run without a policy does not import torch to say so
+    versions = software_versions()
+    assert versions["torch_cpu_kernels"] == "torch not loaded" and "torch" not in sys.modules
 
 
 def test_stock_mcap_reader_reads_the_same_messages(recorded):
