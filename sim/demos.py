@@ -57,6 +57,7 @@ class DemoJob:
     cameras: bool
     width: int
     height: int
+    pace: tuple[float, float]
 
 
 @dataclass(frozen=True)
@@ -82,7 +83,8 @@ def record_demo(job: DemoJob) -> DemoResult:
     from sim.tasks import make_task
 
     spec = make_task(job.task)
-    config = RolloutConfig(arm=job.arm, cameras=job.cameras, image_width=job.width, image_height=job.height)
+    config = RolloutConfig(arm=job.arm, cameras=job.cameras, image_width=job.width, image_height=job.height,
+                           pace=job.pace)
     cameras = defaults.CAMERAS if job.cameras else ()
     info = EpisodeInfo(robot="sim", arm=job.arm, servo_rate_hz=config.servo_rate_hz, task=job.task,
                        instruction=spec.instruction, action_rate_hz=config.execution.action_rate_hz, cameras=cameras,
@@ -118,6 +120,7 @@ def _arm(name: str):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from sim.experts.style import StyleRanges
     from sim.tasks import TASK_NAMES
 
     parser = cli.parser(
@@ -134,6 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="parallel worker processes (default: 2, or fewer CPUs)")
     cli.add_arm(parser)
     parser.add_argument("--no-cameras", action="store_true", help="record no camera frames (state and objects only)")
+    parser.add_argument("--pace", type=float, nargs=2, default=list(StyleRanges().speed), metavar=("LOW", "HIGH"),
+                        help="the operators' speed range, drawn per episode (default 0.95 1.2; e.g. 0.7 1.2 adds "
+                             "slower operators, so that a memory cannot count elapsed time instead of stages)")
     cli.add_image_size(parser, defaults.DEMO_IMAGE_SIZE,
                        "the camera frames rendered at every action step (the policies' image size)")
     cli.add_quiet(parser)
@@ -142,11 +148,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check(args: argparse.Namespace) -> None:
+    from sim.experts.rollout import RolloutConfig
     from sim.tasks import make_task
     from stack.description import arm_spec
 
     make_task(args.task)
     arm_spec(args.arm)
+    try:
+        RolloutConfig(pace=tuple(args.pace))
+    except ConfigError as err:  # the rollout's own rule, named as the flag that sets it
+        raise ConfigError("--pace", err.problem, "use e.g. --pace 0.7 1.2") from None
     if args.episodes < 1:
         raise ConfigError("--episodes", f"must be >= 1, got {args.episodes}", "use e.g. 50")
     if args.workers < 1:
@@ -165,7 +176,7 @@ def generate(args: argparse.Namespace) -> dict:
         shutil.rmtree(staging)
     staging.mkdir(parents=True)
     jobs = [DemoJob(args.task, i, args.seed + i, str(staging / f"seed_{args.seed + i}.mcap"), args.arm,
-                    not args.no_cameras, width, height) for i in range(args.episodes)]
+                    not args.no_cameras, width, height, tuple(args.pace)) for i in range(args.episodes)]
     start = time.perf_counter()
     results: list[DemoResult] = []
     bar = tqdm(total=len(jobs), desc=f"demos {args.task}", unit="episode", disable=not args.progress)
@@ -208,6 +219,7 @@ def generate(args: argparse.Namespace) -> dict:
         "episodes": len(kept),
         "requested": args.episodes,
         "action_rate_hz": _action_rate(),
+        "pace": list(args.pace),
         "step_limit": step_limit(lengths) if lengths else None,
         "lengths": lengths,
         "seeds": [r.seed for r in kept],

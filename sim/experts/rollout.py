@@ -20,6 +20,7 @@ from safety.supervisor import SafetyConfig, SafetySupervisor
 from sim.clock import TwinClock
 from sim.experts.expert import ScriptedExpert
 from sim.experts.scripts import Script
+from sim.experts.style import StyleRanges
 from sim.render import CameraRig
 from sim.tasks import make_task
 from sim.tasks.task import TaskEpisode
@@ -42,6 +43,7 @@ class RolloutConfig:
     image_width: int = defaults.DEMO_IMAGE_SIZE[0]  # 64x64: the policies' square images (python -m sim.demos too)
     image_height: int = defaults.DEMO_IMAGE_SIZE[1]
     max_duration_s: float = 60.0  # a cap: an expert that has not finished by then has failed
+    pace: tuple[float, float] = StyleRanges().speed  # the operators' speeds (moves' durations are divided by one)
 
     def __post_init__(self):
         require(16 <= self.image_width <= 640, "demos.image_width", f"must be in [16, 640] px, got {self.image_width}",
@@ -50,6 +52,9 @@ class RolloutConfig:
                 f"must be in [16, 480] px, got {self.image_height}", f"use {defaults.DEMO_IMAGE_SIZE[1]}")
         require(self.max_duration_s > 0, "demos.max_duration_s", f"must be > 0 s, got {self.max_duration_s}",
                 "use 60")
+        low, high = self.pace
+        require(0.3 <= low <= high <= 3.0, "demos.pace", f"must be two speeds 0.3 <= low <= high <= 3.0, got "
+                f"{low:g} {high:g}", "use 0.95 1.2 (the default) or e.g. 0.7 1.2 for slower operators too")
 
 
 class StepSamples:
@@ -123,7 +128,8 @@ def run_expert(task: str, seed: int, config: RolloutConfig = RolloutConfig(), re
     samples, experts = StepSamples(episode, rig, recorder), []
 
     def make_source(supervisor: SafetySupervisor) -> EpisodeSource:  # once the arm is enabled, as the expert plans
-        experts.append(ScriptedExpert(episode, ex.action_rate_hz, ex.horizon, seed, script=script))
+        experts.append(ScriptedExpert(episode, ex.action_rate_hz, ex.horizon, seed, script=script,
+                                      ranges=StyleRanges(speed=config.pace)))
         chunks = chunk_execution(arm, ex, config.servo_rate_hz, experts[0], supervisor, on_step=samples)
         return chunks.episode_source(before=(episode,))  # the task updates before each step is sampled
 

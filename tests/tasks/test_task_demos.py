@@ -39,16 +39,17 @@ def test_step_limit_examples_from_the_formula():
 def test_a_toy_set_from_parallel_workers_equals_inline_rollouts(tmp_path):
     out = tmp_path / "r3"
     assert main(["--task", "R3", "--episodes", "2", "--out", str(out), "--workers", "2", "--no-cameras",
-                 "--seed", "5", "--quiet", "--no-progress"]) == 0
+                 "--seed", "5", "--pace", "0.8", "0.9", "--quiet", "--no-progress"]) == 0
     summary = json.loads((out / "demos.json").read_text())
     assert summary["seeds"] == [5, 6] and summary["failed"] == [] and summary["arm"] == "nova5"
+    assert summary["pace"] == [0.8, 0.9]
     assert summary["step_limit"] == step_limit(summary["lengths"])
     dataset = Dataset(out)
     assert len(dataset) == 2 and all(e.success and e.task == "R3" for e in dataset.entries)
     episodes = load_episodes(out / "arrays")
     assert [e.length for e in episodes] == summary["lengths"]
     assert episodes[0].instruction == "press the button three times, then move the arm aside"
-    inline = run_expert("R3", 6, RolloutConfig())  # the second worker's episode, run here in this process
+    inline = run_expert("R3", 6, RolloutConfig(pace=(0.8, 0.9)))  # the second worker's episode, run here
     np.testing.assert_allclose(episodes[1].executed, inline.executed, atol=1e-6)  # float32 in the arrays
     np.testing.assert_allclose(episodes[1].state, inline.state, atol=1e-6)
     np.testing.assert_allclose(episodes[1].objects, inline.objects, atol=1e-6)
@@ -70,8 +71,15 @@ def test_a_toy_set_with_cameras_holds_both_views(tmp_path):
     assert episode.images["wrist"].std() > 5  # real frames, not blank
 
 
+def test_slower_operators_make_longer_demonstrations_of_the_same_reset():
+    slow, brisk = (run_expert("R3", 0, RolloutConfig(pace=(p, p))) for p in (0.6, 1.2))
+    assert slow.success and brisk.success
+    assert slow.length > 1.35 * brisk.length  # moves take twice as long; grip, hold and pause times are physics
+
+
 @pytest.mark.parametrize("args,message", [
     (["--task", "R33", "--out", "x"], "did you mean 'R3'"),
+    (["--task", "R3", "--pace", "1.2", "0.9", "--out", "x"], "--pace: must be two speeds"),
     (["--task", "R3", "--episodes", "0", "--out", "x"], "--episodes"),
     (["--task", "R3", "--image-size", "big", "--out", "x"], "--image-size"),
 ])
