@@ -42,5 +42,10 @@ class CandumpLog(can.Listener):
         self.frames += 1
 
     def stop(self) -> None:
+        """The notifier's call when it stops: the file stays open for the frames still queued (`close` ends it)."""
+        if not self.file.closed:
+            self.file.flush()
+
+    def close(self) -> None:
         if not self.file.closed:
             self.file.close()

@@ -94,9 +94,15 @@ class CanLink:
             pass
         if self._log_notifier is not None:
             self._log_notifier.stop(0.5)
+            for _ in range(100_000):  # the frames sent just before close, still queued when the notifier stopped
+                msg = self._log_bus.recv(0)
+                if msg is None:
+                    break
+                self.log.on_message_received(msg)
             self._log_bus.shutdown()
+            self._log_bus = self._log_notifier = None  # closing twice (a with block, then teardown) is fine
         if self.log is not None:
-            self.log.stop()
+            self.log.close()
 
     # --- hot path ---------------------------------------------------------------------------------------------
     def send_rpdo(self, joint: int, controlword: int, counts: int) -> None:
