@@ -137,9 +137,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="parallel worker processes (default: 2, or fewer CPUs)")
     cli.add_arm(parser)
     parser.add_argument("--no-cameras", action="store_true", help="record no camera frames (state and objects only)")
-    parser.add_argument("--pace", type=float, nargs=2, default=list(StyleRanges().speed), metavar=("LOW", "HIGH"),
-                        help="the operators' speed range, drawn per episode (default 0.95 1.2; e.g. 0.7 1.2 adds "
-                             "slower operators: docs/results.md, T6)")
+    low, high = StyleRanges().speed
+    parser.add_argument("--pace", type=float, nargs=2, default=[low, high], metavar=("LOW", "HIGH"),
+                        help=f"the operators' speed range, drawn per episode (default {low:g} {high:g}; e.g. 0.7 1.2 "
+                             "adds slower operators: docs/results.md, T6)")
     cli.add_image_size(parser, defaults.DEMO_IMAGE_SIZE,
                        "the camera frames rendered at every action step (the policies' image size)")
     cli.add_quiet(parser)

@@ -52,9 +52,10 @@ class RolloutConfig:
                 f"must be in [16, 480] px, got {self.image_height}", f"use {defaults.DEMO_IMAGE_SIZE[1]}")
         require(self.max_duration_s > 0, "demos.max_duration_s", f"must be > 0 s, got {self.max_duration_s}",
                 "use 60")
-        low, high = self.pace
+        (low, high), default = self.pace, StyleRanges().speed
         require(0.3 <= low <= high <= 3.0, "demos.pace", f"must be two speeds 0.3 <= low <= high <= 3.0, got "
-                f"{low:g} {high:g}", "use 0.95 1.2 (the default) or e.g. 0.7 1.2 for slower operators too")
+                f"{low:g} {high:g}", f"use {default[0]:g} {default[1]:g} (the default) or e.g. 0.7 1.2 for slower "
+                "operators too")
 
 
 class StepSamples:
