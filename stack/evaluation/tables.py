@@ -1,10 +1,12 @@
 """Per-task tables: success with a 95 % Wilson interval (the paper's binomial setting: n trials, k successes), the
-spread over train seeds, the mean tiered score; as JSON and as Markdown."""
+spread over train seeds, the mean tiered score, how the failed episodes ended; as JSON and as Markdown."""
 
 from __future__ import annotations
 
 import json
 import math
+import re
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +24,23 @@ def wilson(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def how_it_ended(record: dict) -> str | None:
+    """One failed episode's ending, as TaskOutcome.describe tells it: stopped by an error (its type: a SafetyStop is
+    the supervisor's stop), a subgoal out of order (the tracker's violation), a safety state short of a stop, or out of
+    steps at B, "(no subgoal met)" when not one was: the policy's own failure, before the memory could matter.
+    None for a success."""
+    if record["success"]:
+        return None
+    if record.get("error"):
+        stopped_by = re.match(r"seed -?\d+: (\w+): ", record["error"])  # protocol.record's "seed S: Type: message"
+        return stopped_by.group(1) if stopped_by else "error"
+    if record.get("violation"):
+        return "out of order"
+    if record.get("safety_state") not in (None, "normal", "reduced_speed"):
+        return f"safety {record['safety_state']}"
+    return "out of steps (no subgoal met)" if record.get("matched") == 0 else "out of steps"
 
 
 def summarize(records: list[dict]) -> dict:
@@ -46,6 +65,7 @@ def summarize(records: list[dict]) -> dict:
                 "train_seed_rates": rates, "train_seed_std": float(np.std(rates)) if len(rates) > 1 else None,
                 "mean_score": float(np.mean([r.get("score") or 0.0 for r in rows])),
                 "errors": sum(r.get("error") is not None for r in rows),
+                "failures": dict(Counter(e for e in map(how_it_ended, rows) if e).most_common()),
                 "kernels": sorted({r["kernels"] for r in rows if r.get("kernels")})}
     return out
 
@@ -55,14 +75,14 @@ def markdown(summary: dict) -> str:
     for task, entry in summary.items():
         b = entry["step_limit"]
         parts.append(f"### {task} (B = {b} action steps)\n" if b else f"### {task}\n")
-        parts.append("| method | success | 95 % Wilson | per train seed | mean score | episodes | errors |")
-        parts.append("|---|---|---|---|---|---|---|")
+        parts.append("| method | success | 95 % Wilson | per train seed | mean score | episodes | errors | failures |")
+        parts.append("|---|---|---|---|---|---|---|---|")
         for row in entry["variants"].values():
             low, high = row["wilson95"]
             seeds = " / ".join(f"{100 * x:.0f}" for x in row["train_seed_rates"])
             parts.append(f"| {row['label']} | {row['successes']}/{row['episodes']} ({100 * row['success_rate']:.1f} %)"
                          f" | {100 * low:.1f}..{100 * high:.1f} % | {seeds} % | {row['mean_score']:.3f} | "
-                         f"{row['episodes']} | {row['errors']} |")
+                         f"{row['episodes']} | {row['errors']} | {failures(row)} |")
         kernels = sorted({k for row in entry["variants"].values() for k in row.get("kernels", [])})
         if len(kernels) > 1:
             parts.append(f"\nMixed math kernels ({'; '.join(kernels)}): these rows do not compare episode for "
@@ -71,6 +91,10 @@ def markdown(summary: dict) -> str:
             parts.append(f"\nMath kernels: {kernels[0]}.")
         parts.append("")
     return "\n".join(parts)
+
+
+def failures(row: dict) -> str:
+    return ", ".join(f"{n} {ending}" for ending, n in row.get("failures", {}).items()) or "-"
 
 
 def write_tables(summary: dict, folder: Path) -> list[Path]:

@@ -149,6 +149,26 @@ def test_a_failed_episode_is_a_record_not_a_crash():
     assert summarize([r])["R3"]["variants"]["actmem"]["errors"] == 1
 
 
+def test_a_table_says_how_the_failed_episodes_ended():
+    from stack.policy_episode import TaskOutcome
+
+    def outcome(seed, matched, violation=None, safety="normal"):
+        return TaskOutcome("T3", seed, "ActMem", matched == 4 and violation is None, matched / 4, matched, 4,
+                           violation, safety, (), 320)
+
+    ends = [outcome(1, 4), outcome(2, 0), outcome(3, 0), outcome(4, 2), outcome(5, 1, "rest:bowl at 3 s"),
+            outcome(6, 3, safety="protective_stop"), SafetyStop("tick 9: estop: collision")]
+    records = [record(Job("T3", "actmem", 0, 0, k, 900 + k, "x.pt", 0, "nova5"), end, 0.1)
+               for k, end in enumerate(ends)]
+    row = summarize(records)["T3"]["variants"]["actmem"]
+    assert row["successes"] == 1 and sum(row["failures"].values()) == 6
+    assert row["failures"] == {"out of steps (no subgoal met)": 2, "out of steps": 1, "out of order": 1,
+                               "safety protective_stop": 1, "SafetyStop": 1}
+    text = markdown(summarize(records))
+    assert "| 2 out of steps (no subgoal met), 1 out of steps, 1 out of order, 1 safety protective_stop, 1 SafetyStop" \
+        in text
+
+
 def test_a_table_says_which_math_kernels_ran_it_and_warns_when_they_differ():
     import torch
 
