@@ -37,7 +37,7 @@ def summarize(config: RunConfig, result: EpisodeResult) -> str:
     lines = [
         f"robot {config.robot} ({config.arm}): {'finished' if r.finished else 'stopped'} after {r.duration_s:.2f} s "
         f"of robot time in {r.wall_s:.2f} s wall ({r.duration_s / max(r.wall_s, 1e-9):.1f}x real time)"
-        + (f" ({r.stopped_by})" if r.stopped_by else ""),
+        + (f" ({r.stopped_by})" if r.stopped_by else "") + _stop_note(result.supervisor),
         f"servo loop: {r.timing.describe()}",
         f"observers (recorder, twin cameras) per tick: p50 {r.observer_timing.work_p50_s * 1e3:.3f} ms, "
         f"max {r.observer_timing.work_max_s * 1e3:.3f} ms",
@@ -69,6 +69,15 @@ def summarize(config: RunConfig, result: EpisodeResult) -> str:
         problem = f"; LOG ERROR: {result.log.error}" if result.log.error else ""
         lines.append(f"log: {result.log.path} ({result.log.total} messages, {result.log.dropped} dropped{problem})")
     return "\n".join(lines)
+
+
+def _stop_note(supervisor: SafetySupervisor) -> str:
+    """For the first line (all `--quiet` prints): a run the supervisor stopped exits 1 even when the script ran out,
+    so that line must say why."""
+    if supervisor.state.moving_allowed:
+        return ""
+    stops = [e for e in supervisor.events if e.to_state == supervisor.state.value and e.from_state != e.to_state]
+    return f"; the supervisor stopped the arm: {stops[-1].describe() if stops else supervisor.state.value}"
 
 
 def _safety_summary(supervisor: SafetySupervisor, shown: int = 10) -> str:

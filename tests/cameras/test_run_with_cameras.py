@@ -13,7 +13,8 @@ def test_a_nova_run_records_the_real_cameras_streams(streaming_controller, tmp_p
     # 0.5 s before feedback counts as stalled (default 0.1): the in-process emulator renders and encodes the streams
     # beside the run on 2 shared cores (tests/nova/conftest.py does the same for the same reason)
     config = tmp_path / "nova.toml"
-    config.write_text("[nova]\nfeedback_timeout_s = 0.5\nenable_timeout_s = 3.0\n")
+    config.write_text("[nova]\nfeedback_timeout_s = 0.5\nenable_timeout_s = 3.0\n"
+                      "[safety.watchdog]\nfeedback_timeout_s = 0.5\n")  # the supervisor's own stale-state watch too
     code = main(["--robot", "nova", "--config", str(config), "--host", LOOPBACK,
                  "--dashboard-port", str(controller.dashboard_port),
                  "--feedback-port", str(controller.feedback_port), "--camera", f"head={server.url(LOOPBACK, 'head')}",

@@ -17,9 +17,10 @@ def emulator():
 
 def _run(controller, tmp_path, *extra):
     # A loaded 2-core machine can stall the in-process emulator for 0.2 s; these tests are about other faults, so
-    # the feedback watchdog gets the slack tests/nova/conftest.py gives the emulator's other tests.
+    # the driver's and the supervisor's feedback watches get the slack tests/nova/conftest.py gives the emulator's
+    # other tests.
     config = tmp_path / "nova.toml"
-    config.write_text("[nova]\nfeedback_timeout_s = 0.5\n")
+    config.write_text("[nova]\nfeedback_timeout_s = 0.5\n[safety.watchdog]\nfeedback_timeout_s = 0.5\n")
     return main(["--robot", "nova", "--host", "127.0.0.1", "--dashboard-port", str(controller.dashboard_port),
                  "--feedback-port", str(controller.feedback_port), "--no-log", "--config", str(config), *extra])
 

@@ -214,6 +214,8 @@ def test_a_stalled_policy_holds_the_arm_and_the_watchdog_stops_it_named(tmp_path
     out = capsys.readouterr().out
     assert code == 1 and len(calls) >= 2, out  # the episode ran to its end, but the arm was stopped: a fault
     assert "safety: protective_stop" in out and "protective_stop (normal -> protective_stop): policy stale" in out
+    first = out.splitlines()[0]  # all that --quiet prints: it must say why a run that "finished" exits 1
+    assert "finished after" in first and "; the supervisor stopped the arm: tick " in first and "policy stale" in first
 
 
 def test_the_policy_on_a_nova_is_refused_without_what_it_needs(tmp_path, capsys):
