@@ -82,7 +82,7 @@ def markdown(summary: dict) -> str:
             seeds = " / ".join(f"{100 * x:.0f}" for x in row["train_seed_rates"])
             parts.append(f"| {row['label']} | {row['successes']}/{row['episodes']} ({100 * row['success_rate']:.1f} %)"
                          f" | {100 * low:.1f}..{100 * high:.1f} % | {seeds} % | {row['mean_score']:.3f} | "
-                         f"{row['episodes']} | {row['errors']} | {failures(row)} |")
+                         f"{row['episodes']} | {row['errors']} | {_failure_words(row)} |")
         kernels = sorted({k for row in entry["variants"].values() for k in row.get("kernels", [])})
         if len(kernels) > 1:
             parts.append(f"\nMixed math kernels ({'; '.join(kernels)}): these rows do not compare episode for "
@@ -93,7 +93,7 @@ def markdown(summary: dict) -> str:
     return "\n".join(parts)
 
 
-def failures(row: dict) -> str:
+def _failure_words(row: dict) -> str:
     return ", ".join(f"{n} {ending}" for ending, n in row.get("failures", {}).items()) or "-"
 
 
