@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from safety.events import SafetyState
 from stack.config import RunConfig
 from stack.core.errors import ConfigError
 from stack.description import ArmSpec, arm_spec
@@ -45,7 +46,7 @@ class TaskOutcome:
             state = "success"
         elif self.violation:
             state = f"failed ({self.violation})"
-        elif self.safety_state not in ("normal", "reduced_speed"):
+        elif not SafetyState(self.safety_state).moving_allowed:
             state = f"failed (safety {self.safety_state})"
         else:
             state = f"failed (incomplete after {self.step_limit} steps)"
@@ -188,7 +189,7 @@ class PolicyEpisode:
         if self.episode is None:
             return None
         tracker = self.episode.tracker
-        safe = safety_state in ("normal", "reduced_speed")
+        safe = SafetyState(safety_state).moving_allowed
         return TaskOutcome(
             task=self.spec.name, seed=self.seed, policy=self.policy.name, success=tracker.done and safe,
             score=tracker.score, matched=tracker.matched, total=tracker.total, violation=tracker.violation,

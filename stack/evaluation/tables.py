@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from safety.events import SafetyState
 from stack.evaluation.variants import VARIANTS
 
 Z95 = 1.959963984540054
@@ -38,7 +39,7 @@ def how_it_ended(record: dict) -> str | None:
         return stopped_by.group(1) if stopped_by else "error"
     if record.get("violation"):
         return "out of order"
-    if record.get("safety_state") not in (None, "normal", "reduced_speed"):
+    if record.get("safety_state") and not SafetyState(record["safety_state"]).moving_allowed:
         return f"safety {record['safety_state']}"
     return "out of steps (no subgoal met)" if record.get("matched") == 0 else "out of steps"
 
