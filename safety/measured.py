@@ -2,10 +2,11 @@
 
 The supervisor shapes and checks what it commands; this module watches what comes back, every tick with fresh
 feedback (a new `seq`; stale feedback is the feedback watchdog's business). Implausible feedback - not finite,
-outside the joint limits by more than a margin, a jump no real arm can make in the time since the last sample, a
-timestamp going backwards - and a joint that lags its command by more than the tracking bound for longer than a
-short window are faults: the supervisor stops. One fault is reported per run (latched until `restart`), so a
-controller that keeps sending NaN gives one event, not one per tick.
+outside the joint limits by more than a margin, a jump no real arm can make in the time since the last sample (timed
+on the arm's own clock, `RobotState.device_ns`, where the driver has one), a timestamp going backwards - and a joint
+that lags its command by more than the tracking bound for longer than a short window are faults: the supervisor stops.
+One fault is reported per run (latched until `restart`), so a controller that keeps sending NaN gives one event, not
+one per tick.
 
 The tracking bound per joint is `tracking_margin + tracking_lag_s * v_max`: a joint moving at its full speed
 behind a controller that lags `tracking_lag_s` is that far behind; docs/safety.md gives the calibration.
@@ -45,6 +46,7 @@ class MeasuredMonitor:
         self._limit = np.zeros(n)
         self._prev_q = np.zeros(n)
         self._prev_stamp: int | None = None
+        self._prev_device: int | None = None
         self._prev_seq: int | None = None
         self.worst_error = np.zeros(n)  # largest |commanded - measured| seen per joint since restart (benchmarks)
         self.tripped = ""
@@ -53,7 +55,7 @@ class MeasuredMonitor:
         self._over = [0] * len(self._over)
         self.worst_error[:] = 0.0
         self.tripped = ""
-        self._prev_stamp = self._prev_seq = None
+        self._prev_stamp = self._prev_seq = self._prev_device = None
         if state is not None and not self.implausible(state):
             self._remember(state)
 
@@ -95,7 +97,15 @@ class MeasuredMonitor:
         if state.stamp_ns < self._prev_stamp:
             return (f"feedback timestamp went backwards by {(self._prev_stamp - state.stamp_ns) / 1e6:.3f} ms "
                     f"(seq {self._prev_seq} -> {state.seq})")
-        elapsed = max((state.stamp_ns - self._prev_stamp) / 1e9, self.period)
+        elapsed_ns = state.stamp_ns - self._prev_stamp
+        if state.device_ns is not None and self._prev_device is not None:
+            # Judged on the arm's own clock: arrival stamps of a backlog drained at once are microseconds apart
+            # while the motion in them spans the controller's whole gap.
+            if state.device_ns < self._prev_device:
+                return (f"the arm's own clock went backwards by {(self._prev_device - state.device_ns) / 1e6:.3f} ms "
+                        f"(seq {self._prev_seq} -> {state.seq}): the controller restarted or the feedback is not its own")
+            elapsed_ns = state.device_ns - self._prev_device
+        elapsed = max(elapsed_ns / 1e9, self.period)
         scale, slack = self.config.jump_speed_scale * elapsed, self.config.jump_slack
         if not any(abs(x - p) > v * scale + slack for x, p, v in zip(_floats(state.q), self._prev, self._v_list)):
             return ""
@@ -127,7 +137,7 @@ class MeasuredMonitor:
     def _remember(self, state: RobotState) -> None:
         self._prev_q[:] = state.q
         self._prev = self._prev_q.tolist()
-        self._prev_stamp, self._prev_seq = state.stamp_ns, state.seq
+        self._prev_stamp, self._prev_seq, self._prev_device = state.stamp_ns, state.seq, state.device_ns
 
 
 def _floats(values) -> list[float]:

@@ -155,6 +155,7 @@ class NovaDriver:
             mode=mode,
             collision=bool(collision) or mode_code == NovaMode.COLLISION,
             message=message,
+            device_ns=int(p["run_time"]) * 1_000_000,  # the controller's RunTime (ms): when it measured
             extra={"robot_mode": mode_code, "safety_state": safety & 0xFF, "current_command_id":
                    int(p["current_command_id"]), "controller_ms": int(p["time_stamp"])},
         )

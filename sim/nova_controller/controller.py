@@ -222,7 +222,9 @@ class NovaController:
         state, p = self.state, self.packet
         p["robot_mode"] = int(state.mode())
         p["time_stamp"] = time.time_ns() // 1_000_000
-        p["run_time"] = self._cycles * round(self.config.period_s * 1000)  # ms: 8 per cycle, so a gap shows a loss
+        # ms: 8 per cycle, so a gap shows a loss; in lockstep the physics' own time (it advances per ServoJ there)
+        p["run_time"] = round(self.arm.time * 1000) if self.config.lockstep \
+            else self._cycles * round(self.config.period_s * 1000)
         p["speed_scaling"] = state.speed_factor / 100.0
         self.arm.fill_motion(p)
         if self.hooks.nan_joints:

@@ -36,6 +36,9 @@ class RobotState:
     collision: bool = False
     message: str = ""  # the controller's own words for an error, if any
     extra: dict = field(default_factory=dict)  # driver-specific readings (currents, temperatures, raw mode codes)
+    # The arm's own clock when it measured (ns; None where the device has none and stamp_ns is all there is). A
+    # stamp taken on arrival bunches when a late host drains a backlog; checks of motion over time use this one.
+    device_ns: int | None = None
 
     @property
     def is_fault(self) -> bool:

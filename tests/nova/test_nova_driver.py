@@ -69,6 +69,8 @@ def test_state_is_fresh_feedback_in_si_units(make_driver, controller):
         wait_until(lambda: driver.read_state().seq > first.seq)
         second = driver.read_state()
         assert second.seq > first.seq and second.stamp_ns > first.stamp_ns
+        # the controller's RunTime, when it measured: one 8 ms cycle per packet, whenever the host got them
+        assert second.device_ns - first.device_ns == (second.seq - first.seq) * round(PERIOD * 1e9)
         np.testing.assert_allclose(second.q, controller.joint_positions(), atol=1e-3)  # radians, like the twin
         assert second.mode is RobotMode.DISABLED and second.extra["robot_mode"] == 4
         driver.enable()  # returns only once feedback shows ENABLE
@@ -187,6 +189,8 @@ def test_dashboard_dropped_mid_episode_then_reconnect(make_driver, controller):
         supervisor, loop = episode(driver, arm, offset=0.1)
         report = loop.run(max_ticks=1000)
         assert report.finished
+        # every tick's ServoJ accepted, none lost or doubled (the last may still be in flight when run() returns)
+        wait_until(lambda: sum(ok for _, ok in controller.servoj_log) - accepted >= report.ticks, 1.0)
         assert sum(ok for _, ok in controller.servoj_log) - accepted == report.ticks
 
 

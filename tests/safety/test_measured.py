@@ -79,9 +79,44 @@ def test_full_speed_motion_stays_well_inside_the_tracking_bound(make_rig, moves)
     assert np.all(monitor.worst_error < 0.6 * monitor.bound), monitor.worst_error
 
 
-def _state(q, seq=1, stamp_ns=0, dq=None):
+def _state(q, seq=1, stamp_ns=0, dq=None, device_ns=None):
     return RobotState(stamp_ns, seq, np.asarray(q, dtype=float), np.zeros(6) if dq is None else np.asarray(dq),
-                      1.0, RobotMode.ENABLED)
+                      1.0, RobotMode.ENABLED, device_ns=device_ns)
+
+
+def _nova5_monitor():
+    arm = arm_spec("nova5")
+    return arm, MeasuredMonitor(arm.q_min, arm.q_max, arm.v_max, DT)
+
+
+def test_a_drained_backlog_is_judged_on_the_arms_clock_not_on_arrival():
+    # A starved reader drains 34 packets at once: the newest arrived 8.2 ms after the last one checked, but the
+    # controller measured it 272 ms later, and joint 1 moved 0.284 rad in between (1.04 rad/s: an ordinary move).
+    arm, monitor = _nova5_monitor()
+    q, moved = arm.home.copy(), arm.home + np.array([0.284, 0, 0, 0, 0, 0])
+    assert monitor.check(_state(q, 1, 0, device_ns=0), None) == ""
+    assert monitor.check(_state(moved, 35, 8_200_000, device_ns=272_000_000), None) == ""
+    # The same two samples without the arm's clock are all the monitor can judge by arrival: a jump.
+    _, blind = _nova5_monitor()
+    blind.check(_state(q, 1, 0), None)
+    assert "joint 1 jumped 0.284 rad in 8.2 ms" in blind.check(_state(moved, 35, 8_200_000), None)
+
+
+def test_a_late_host_does_not_hide_a_jump_the_arm_never_made():
+    # The host read late (270 ms by arrival) but the controller says one period passed: 0.5 rad in 8 ms is a glitch.
+    arm, monitor = _nova5_monitor()
+    monitor.check(_state(arm.home, 1, 0, device_ns=1_000_000_000), None)
+    jumped = arm.home + np.array([0.5, 0, 0, 0, 0, 0])
+    assert "joint 1 jumped 0.500 rad in 8.0 ms" in monitor.check(
+        _state(jumped, 2, 270_000_000, device_ns=1_008_000_000), None)
+
+
+def test_the_arms_clock_going_backwards_is_implausible():
+    arm, monitor = _nova5_monitor()
+    monitor.check(_state(arm.home, 1, 0, device_ns=5_000_000_000), None)
+    problem = monitor.check(_state(arm.home, 2, 8_000_000, device_ns=4_000_000_000), None)
+    assert "the arm's own clock went backwards by 1000.000 ms (seq 1 -> 2)" in problem
+    assert monitor.tripped == problem
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf])
