@@ -75,9 +75,22 @@ def run(args: argparse.Namespace) -> int:
               f"wrote {', '.join(str(f) for f in files)}")
         for e in errors[:10]:
             print(f"  error: {e}")
+        left_out = _left_out(summary, config.out)
+        if left_out:
+            print(f"{config.out / 'episodes.jsonl'} also holds {', '.join(left_out)}: not in these tables (name them "
+                  f"in --task / --variants to include them; their episodes are not run again)")
     if args.json:
         rows: dict[str, list[dict]] = {}
         for r in result.records:
             rows.setdefault(r["policy"], []).append(r)
         args.json.write_text(json.dumps(rows, indent=2, default=list) + "\n")
     return 1 if errors else 0
+
+
+def _left_out(summary: dict, folder: Path) -> list[str]:
+    """Task/variant pairs with episodes in the folder that this run's summary (rewritten each run) leaves out."""
+    from stack.evaluation.protocol import ResultStore
+
+    shown = {(task, v) for task, entry in summary.items() for v in entry["variants"]}
+    held = {(r["task"], r["variant"]) for r in ResultStore(folder).records() if "task" in r and "variant" in r}
+    return [f"{v} on {task}" for task, v in sorted(held - shown)]

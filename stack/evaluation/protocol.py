@@ -184,8 +184,9 @@ def record(job: Job, outcome, wall_s: float) -> dict:
             "arm": job.arm, "wall_s": round(wall_s, 3), "kernels": math_kernels()}
     if isinstance(outcome, BaseException):
         return base | {"policy": variant(job.variant).label, "success": False, "score": 0.0,
-                       "error": f"seed {job.seed}: {type(outcome).__name__}: {outcome}"}
-    return base | {k: v for k, v in outcome.__dict__.items() if k not in base} | {"error": None}
+                       "error": f"seed {job.seed}: {type(outcome).__name__}: {outcome}",
+                       "stopped_by": type(outcome).__name__}
+    return base | {k: v for k, v in outcome.__dict__.items() if k not in base} | {"error": None, "stopped_by": None}
 
 
 def run_shard(shard: Shard) -> list[dict]:

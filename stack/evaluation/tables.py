@@ -34,8 +34,10 @@ def how_it_ended(record: dict) -> str | None:
     None for a success."""
     if record["success"]:
         return None
-    if record.get("error"):
-        stopped_by = re.match(r"seed -?\d+: (\w+): ", record["error"])  # protocol.record's "seed S: Type: message"
+    if record.get("stopped_by"):
+        return record["stopped_by"]
+    if record.get("error"):  # written before records had "stopped_by": its "seed S: Type: message"
+        stopped_by = re.match(r"seed -?\d+: (\w+): ", record["error"])
         return stopped_by.group(1) if stopped_by else "error"
     if record.get("violation"):
         return "out of order"

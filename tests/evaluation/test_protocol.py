@@ -130,6 +130,9 @@ def test_the_command_runs_resumes_and_writes_the_tables(tmp_path, capsys):
     assert evaluate_main(args[:10] + ["3"] + args[11:]) == 0  # one more trial per eval seed: only those run
     assert "4 episodes run (" in capsys.readouterr().out
     assert len((out / "episodes.jsonl").read_text().splitlines()) == 12
+    assert evaluate_main(args[:6] + args[7:]) == 0  # one variant: its table, and a word on the other
+    assert "episodes.jsonl also holds base on R3: not in these tables" in capsys.readouterr().out
+    assert set(json.loads((out / "summary.json").read_text())["R3"]["variants"]) == {"actmem"}
 
 
 def test_a_task_without_a_trained_checkpoint_is_refused_naming_what_to_train(tmp_path, capsys):
@@ -146,6 +149,7 @@ def test_a_failed_episode_is_a_record_not_a_crash():
     job = Job("R3", "actmem", 0, 0, 0, 7, "x.pt", 0, "nova5")
     r = record(job, SafetyStop("the arm was stopped"), 0.1)
     assert r["success"] is False and "SafetyStop" in r["error"] and r["policy"] == "ActMem"
+    assert r["stopped_by"] == "SafetyStop"
     assert summarize([r])["R3"]["variants"]["actmem"]["errors"] == 1
 
 
@@ -160,12 +164,13 @@ def test_a_table_says_how_the_failed_episodes_ended():
             outcome(6, 3, safety="protective_stop"), SafetyStop("tick 9: estop: collision")]
     records = [record(Job("T3", "actmem", 0, 0, k, 900 + k, "x.pt", 0, "nova5"), end, 0.1)
                for k, end in enumerate(ends)]
+    records.append({**records[-1], "key": "written before stopped_by", "stopped_by": None})  # read from its error
     row = summarize(records)["T3"]["variants"]["actmem"]
-    assert row["successes"] == 1 and sum(row["failures"].values()) == 6
-    assert row["failures"] == {"out of steps (no subgoal met)": 2, "out of steps": 1, "out of order": 1,
-                               "safety protective_stop": 1, "SafetyStop": 1}
+    assert row["successes"] == 1 and sum(row["failures"].values()) == 7
+    assert row["failures"] == {"out of steps (no subgoal met)": 2, "SafetyStop": 2, "out of steps": 1,
+                               "out of order": 1, "safety protective_stop": 1}
     text = markdown(summarize(records))
-    assert "| 2 out of steps (no subgoal met), 1 out of steps, 1 out of order, 1 safety protective_stop, 1 SafetyStop" \
+    assert "| 2 out of steps (no subgoal met), 2 SafetyStop, 1 out of steps, 1 out of order, 1 safety protective_stop" \
         in text
 
 
