@@ -30,6 +30,9 @@ def server(tmp_path):
         s.stop()
 
 
+ROUNDING = 1e-6  # float32 actions of magnitude ~1, summed in another order
+
+
 def request(seed=0, reset=False, block=None):
     rng = np.random.default_rng(seed)
     r = {"observation/state": rng.normal(size=7).astype(np.float32), "prompt": R3_INSTRUCTION,
@@ -134,8 +137,11 @@ def test_realtime_requests_are_guided_as_in_process(server, tmp_path):
                 runner.feed_executed(got[-1][:10], np.ones(10, bool))
             got.append(runner.act(obs, RealTime(2, 10, 5.0)))
         chunks[name] = got
+    # The same guided solve; equal to float32 rounding only: the guidance's backward pass runs on the server's thread,
+    # whose intra-op split is not the test thread's (bit-equal with OMP_NUM_THREADS=1; up to 2e-9 apart beside two
+    # busy processes on 2 cores, 25 Dec).
     for a, b in zip(chunks["local"], chunks["remote"]):
-        np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(a, b, rtol=0, atol=ROUNDING)
     plain = PolicyRunner.from_checkpoint(toy_checkpoint(tmp_path, "plain.pt"))
     plain.reset(R3_INSTRUCTION, 7)
     r = request(0)
@@ -144,5 +150,5 @@ def test_realtime_requests_are_guided_as_in_process(server, tmp_path):
     r = request(1)
     second = plain.act(Observation(state=r["observation/state"], instruction=R3_INSTRUCTION,
                                    objects=r["observation/objects"]))
-    assert not np.array_equal(second, chunks["remote"][1])  # the guidance did act on the server
+    assert np.abs(second - chunks["remote"][1]).max() > 1000 * ROUNDING  # the guidance acted on the server (0.026)
     remote.close()
