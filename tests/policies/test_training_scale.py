@@ -177,7 +177,8 @@ def test_torchrun_trains_on_two_cpu_processes_in_step(tmp_path):
            "policies.train", "--data", str(data), "--stage", "base", "--save", str(save), "--preset", "toy",
            "--steps", "4", "--batch-size", "4", "--no-progress", "--val-fraction", "0"]
     done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr[-2000:]  # the processes' weights are compared at the end
+    # the processes' weights are compared at the end; on failure the ranks' own words come before torchrun's summary
+    assert done.returncode == 0, done.stderr[-8000:]
     assert "2 process(es)" in done.stdout
     assert load_checkpoint(save).meta["processes"] == 2
 
