@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
               f"wrote {', '.join(str(f) for f in files)}")
         for e in errors[:10]:
             print(f"  error: {e}")
-        left_out = _left_out(summary, config.out)
+        left_out = _left_out(summary, result.held)
         if left_out:
             print(f"{config.out / 'episodes.jsonl'} also holds {', '.join(left_out)}: not in these tables (name them "
                   f"in --task / --variants to include them; their episodes are not run again)")
@@ -87,10 +87,7 @@ def run(args: argparse.Namespace) -> int:
     return 1 if errors else 0
 
 
-def _left_out(summary: dict, folder: Path) -> list[str]:
+def _left_out(summary: dict, held: set[tuple[str, str]]) -> list[str]:
     """Task/variant pairs with episodes in the folder that this run's summary (rewritten each run) leaves out."""
-    from stack.evaluation.protocol import ResultStore
-
     shown = {(task, v) for task, entry in summary.items() for v in entry["variants"]}
-    held = {(r["task"], r["variant"]) for r in ResultStore(folder).records() if "task" in r and "variant" in r}
     return [f"{v} on {task}" for task, v in sorted(held - shown)]

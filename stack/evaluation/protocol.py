@@ -246,6 +246,7 @@ class ProtocolRun:
     skipped: int  # episodes found done
     wall_s: float
     jobs: list[Job] = field(default_factory=list)
+    held: set[tuple[str, str]] = field(default_factory=set)  # (task, variant) of every episode in the folder
 
 
 def run_protocol(config: ProtocolConfig, backend: Backend | None = None, progress: bool = False) -> ProtocolRun:
@@ -272,6 +273,8 @@ def run_protocol(config: ProtocolConfig, backend: Backend | None = None, progres
     (backend or process_backend(config.workers))(work, deliver)
     bar.close()
     keys = {job.key for job in jobs}
-    latest = {r["key"]: r for r in store.records() if r.get("key") in keys}
+    stored = store.records()
+    latest = {r["key"]: r for r in stored if r.get("key") in keys}
     ordered = [latest[job.key] for job in jobs if job.key in latest]
-    return ProtocolRun(ordered, len(todo), len(jobs) - len(todo), time.perf_counter() - start, jobs)
+    held = {(r["task"], r["variant"]) for r in stored if "task" in r and "variant" in r}
+    return ProtocolRun(ordered, len(todo), len(jobs) - len(todo), time.perf_counter() - start, jobs, held)
