@@ -36,7 +36,7 @@ class MotionLimiter:
         self._accel_down = np.zeros_like(self.v_max)
         # Per joint as Python floats for `shape` (2/a as numpy computes it, so every step rounds alike).
         self._rows = list(zip(self.q_low.tolist(), self.q_high.tolist(), self.v_max.tolist(), self.a_max.tolist(),
-                              (2.0 / self.a_max).tolist(), (2.0 / self._jerk).tolist(), (2.0 / self.brake_a).tolist(),
+                              (2.0 / self._jerk).tolist(), (2.0 / self.brake_a).tolist(),
                               self._lead.tolist(), np.square(self._lead).tolist(), self.brake_a.tolist(),
                               self._jerk.tolist()))
 
@@ -65,7 +65,7 @@ class MotionLimiter:
         dt2 = dt * dt
         position = velocity = acceleration = False
         steps = []
-        for (low, high, v_max, a_max, two_a, two_j, two_b, lead, lead2, brake_a, jerk), qd, qp, vp, xp in zip(
+        for (low, high, v_max, a_max, two_j, two_b, lead, lead2, brake_a, jerk), qd, qp, vp, xp in zip(
                 self._rows, q_des.tolist(), q_prev.tolist(), v_prev.tolist(), x_prev.tolist()):
             position = position or qd < low or qd > high
             v = (qd - qp) / dt
@@ -74,10 +74,16 @@ class MotionLimiter:
                 velocity = True
                 v = -bound if v < -bound else v
                 v = bound if v > bound else v
-            # Close the lag behind the proposal (x_prev - q_prev) no faster than a stop at the proposal allows,
-            # on top of the proposal's own velocity: zero lag (a feasible proposal) leaves v as it is.
+            # Close the lag behind the proposal (x_prev - q_prev) no faster than the controlled stop can still end
+            # at the proposal (the braking allowance of the joint-limit bound below: a stop checked from here must
+            # not overshoot a proposal near the table into it), on top of the proposal's own velocity. The last
+            # step, no faster than one tick of acceleration, lands on the proposal: the approach ends, not decays.
+            # Zero lag (a feasible proposal) leaves v as it is.
             lag = xp - qp
-            closing = (math.sqrt(abs(lag) * two_a + dt2) - dt) * a_max
+            closing = (math.sqrt(abs(lag) * two_b + lead2) - lead) * brake_a
+            last = abs(lag) / dt
+            last = last if last < a_max * dt else a_max * dt
+            closing = closing if closing > last else last
             closing = math.copysign(closing, lag) + (qd - xp) / dt
             if lag > 0:
                 v = v if v < closing else closing
@@ -94,7 +100,7 @@ class MotionLimiter:
             acceleration = acceleration or v < down - 1e-12 or v > up + 1e-12
             steps.append((v, down, up, qp))
         shaped = []
-        for (low, high, _, _, _, _, two_b, lead, lead2, brake_a, _), (v, down, up, qp) in zip(self._rows, steps):
+        for (low, high, _, _, _, two_b, lead, lead2, brake_a, _), (v, down, up, qp) in zip(self._rows, steps):
             if acceleration:  # every joint is clipped once one is beyond its bound (as the array clip did)
                 v = down if v < down else v
                 v = up if v > up else v

@@ -11,6 +11,7 @@ import math
 from safety.events import SafetyState
 
 RECOVER_S = 0.25  # clear of the boundary this long before reduced speed ends on its own
+PROBE_S = 0.04  # and the first this-long at full speed, simulated, must keep every stopping path clear
 
 
 class SpeedGovernor:
@@ -32,6 +33,10 @@ class SpeedGovernor:
         if self._ramp_ticks:
             scale *= min(1.0, (tick - self._ramp_start + 1) / self._ramp_ticks)
         return scale
+
+    def not_clear(self) -> None:
+        """Count this tick as near the boundary: reduced speed does not end before another RECOVER_S."""
+        self._clear_ticks = 0
 
     def recovered(self, near: bool) -> bool:
         """One approved tick: True once clear of the boundary long enough, and nobody asks for reduced speed."""

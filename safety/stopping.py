@@ -32,7 +32,9 @@ class StopPlan:
         self.duration = 0.0
         self.start = np.zeros(dof)
         self.end = np.zeros(dof)
-        self.low = np.zeros(dof)  # per-joint extremes of position along the plan
+        # Per-joint extremes of position along the plan. Ruckig 0.19 (velocity interface) adds a spurious 0 to them:
+        # wider only towards 0, inside every arm's range, so the crossing check stays conservative (tests pin it).
+        self.low = np.zeros(dof)
         self.high = np.zeros(dof)
         self._moving = False
 

@@ -6,7 +6,8 @@ the proposal must be 7 finite numbers; the joint target is shaped to the positio
 (safety.ahead) must clear the workspace, the table and self-collision (safety.envelope). Every approved target has
 a checked controlled stop, so when anything fails the supervisor stops along a checked path, never by a jump.
 
-States: normal -> reduced speed (safety.speed) -> protective stop (controlled stop, hold) -> e-stop (the controller
+States: normal -> reduced speed (safety.speed: near the boundary, asked for, or when full speed's stopping path would
+leave the envelope and the reduced one does not) -> protective stop (controlled stop, hold) -> e-stop (the controller
 halts). Leaving a stop takes `reset(tick, acknowledged_by)`, refused while the cause persists (safety.resume), and
 ramps back in from the measured pose. Every transition is a SafetyEvent with its reason.
 """
@@ -26,7 +27,7 @@ from safety.limits import BRAKING, GRIPPER, MotionLimiter, describe_flags
 from safety.measured import MeasuredMonitor
 from safety.proposals import malformed
 from safety.resume import check_acknowledged, check_reset, check_start
-from safety.speed import SpeedGovernor
+from safety.speed import PROBE_S, SpeedGovernor
 from safety.stopping import StopPlan
 from safety.watchdog import FeedbackWatchdog, PolicyWatchdog
 from stack.description import ArmSpec
@@ -60,12 +61,15 @@ class SafetySupervisor:
         self.policy = PolicyWatchdog(math.ceil(config.watchdog.policy_timeout_s / dt))
         self.measured = MeasuredMonitor(arm.q_min, arm.q_max, arm.v_max, dt, config.measured)
         self.speed = SpeedGovernor(dt, config.reduced_speed_scale, config.stop.ramp_in_s)
+        self._probe_ticks = max(1, round(PROBE_S / dt))  # ticks at full speed looked ahead before leaving reduced
+        self._probe_every = math.ceil(self._probe_ticks / 5)
         self.state = SafetyState.NORMAL
         self.events: list[SafetyEvent] = []
         self.last_approved: ApprovedTarget | None = None
         n = arm.dof
         self._q, self._v, self._a = np.zeros(n), np.zeros(n), np.zeros(n)  # the commanded motion
         self._cand, self._cand_v, self._cand_a = np.zeros(n), np.zeros(n), np.zeros(n)
+        self._step = np.zeros(n)  # the proposal's last per-tick motion
         self._x = np.zeros(n)  # the last proposed joint target
         self._stopping = False  # streaming self._stop: a protective stop, or a soft one (stale policy, joint limit)
         self._policy_stale = False
@@ -218,18 +222,20 @@ class SafetySupervisor:
         return False
 
     def _approve(self, proposal: Proposal, tick: int, state: RobotState) -> ApprovedTarget:
-        dof, dt = self.arm.dof, self.servo_period
+        dof = self.arm.dof
         target = np.asarray(proposal.target, dtype=float)
-        flags = self.limiter.shape(target[:dof], self._q, self._v, self._x, self.speed.scale(tick, self.state),
-                                   self._cand)
-        self._x[:] = target[:dof]
         gripper = min(max(float(target[dof]), 0.0), 1.0)
-        np.subtract(self._cand, self._q, out=self._cand_v)
-        self._cand_v /= dt
-        np.subtract(self._cand_v, self._v, out=self._cand_a)
-        self._cand_a /= dt
-        self._probe.plan(self._cand, self._cand_v, self._cand_a)
-        crossing = self._probe.crossing(self._low_tol, self._high_tol)
+        flags, crossing = self._shape(target[:dof], self.speed.scale(tick, self.state))
+        breach = "" if crossing else self.ahead.check(self._probe, gripper, proposal.lookahead, tick)
+        slowed = ""
+        if breach and self.state is SafetyState.NORMAL:
+            # Full speed's stopping path reaches the boundary; reduced speed's is shorter and may not. Slow down
+            # rather than stop: the target sent still has a checked stop, so the invariant holds either way.
+            slow_flags, slow_crossing = self._shape(target[:dof], self.speed.scale(tick, SafetyState.REDUCED_SPEED))
+            if not slow_crossing and not self.ahead.check(self._probe, gripper, proposal.lookahead, tick):
+                flags, slowed, breach = slow_flags, breach, ""
+        np.subtract(target[:dof], self._x, out=self._step)
+        self._x[:] = target[:dof]
         flags |= (GRIPPER if gripper != target[dof] else 0) | (BRAKING if crossing else 0)
         new = flags & ~self._clamps
         if new:  # one event per kind of limiting in a run of limited ticks, not one per tick
@@ -240,20 +246,62 @@ class SafetySupervisor:
             if not self._stopping:
                 self._begin_stop()
             return self._stop_step(tick, state)
-        breach = self.ahead.check(self._probe, gripper, proposal.lookahead, tick)
         if breach:
             return self._stop_now(tick, state, breach)
         self._stopping = False  # a soft stop (joint limit) ends when a target fits again
-        self._update_speed_state(tick)
+        self._update_speed_state(tick, target[:dof], gripper, slowed)
         return self._send(self._cand, self._cand_v, self._cand_a, gripper, tick, state)
 
-    def _update_speed_state(self, tick: int) -> None:
+    def _shape(self, target: np.ndarray, scale: float) -> tuple[int, str]:
+        """Shape `target` at `scale` into the candidate and plan its stop: the limiter's bits, any limit crossed."""
+        dt = self.servo_period
+        flags = self.limiter.shape(target, self._q, self._v, self._x, scale, self._cand)
+        np.subtract(self._cand, self._q, out=self._cand_v)
+        self._cand_v /= dt
+        np.subtract(self._cand_v, self._v, out=self._cand_a)
+        self._cand_a /= dt
+        self._probe.plan(self._cand, self._cand_v, self._cand_a)
+        return flags, self._probe.crossing(self._low_tol, self._high_tol)
+
+    def _update_speed_state(self, tick: int, target: np.ndarray, gripper: float, slowed: str) -> None:
+        """`slowed`: why full speed was refused this tick ('' when it was not)."""
+        if slowed:
+            self.speed.not_clear()
+            self._to(SafetyState.REDUCED_SPEED, tick, "reduced_speed", f"slowing down: at full speed the {slowed}")
+            return
         recovered = self.speed.recovered(self.ahead.near)
         if self.state is SafetyState.NORMAL and self.ahead.near:
             self._to(SafetyState.REDUCED_SPEED, tick, "reduced_speed",
                      f"near the cell boundary: {self.ahead.nearest_words()}")
-        elif self.state is SafetyState.REDUCED_SPEED and recovered:
+        elif self.state is SafetyState.REDUCED_SPEED and recovered and self._clear_at_full_speed(tick, target,
+                                                                                                   gripper):
             self._to(SafetyState.NORMAL, tick, "normal_speed", "clear of the cell boundary again")
+
+    def _clear_at_full_speed(self, tick: int, target: np.ndarray, gripper: float) -> bool:
+        """Whether the first PROBE_S at full speed, simulated with the proposal moving on as it did, keep every
+        stopping path clear of the boundary and of its reduced-speed band.
+
+        The slowed arm lags its plan, and its short stopping path can be clear where full speed, closing that lag,
+        soon is not: without this look, reduced speed would end and a few ticks later slow down again, or stop.
+        Not clear: stay slow, and look again once the arm has been clear for another while.
+        """
+        dt, q, v, a = self.servo_period, self._cand.copy(), self._cand_v.copy(), self._cand_a.copy()
+        shaped = np.empty_like(q)  # (a rare look, so plain arrays: at most once per RECOVER_S)
+        for k in range(1, self._probe_ticks + 1):
+            proposal = target + k * self._step
+            self.limiter.shape(proposal, q, v, proposal - self._step, self.speed.scale(tick + k, SafetyState.NORMAL),
+                               shaped)
+            v_next = (shaped - q) / dt
+            a = (v_next - v) / dt
+            q, v = shaped.copy(), v_next
+            if k > 1 and k % self._probe_every:
+                continue  # (above 125 Hz, about 5 stops checked: the first, the longest while the arm accelerates)
+            self._probe.plan(q, v, a)
+            if self._probe.crossing(self._low_tol, self._high_tol) or self.ahead.check(self._probe, gripper, None,
+                                                                                        tick) or self.ahead.near:
+                self.speed.not_clear()
+                return False
+        return True
 
     def _begin_stop(self) -> None:
         self._stop.plan(self._q, self._v, self._a)

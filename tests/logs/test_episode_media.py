@@ -75,7 +75,8 @@ def test_the_plot_draws_the_joints_and_marks_each_safety_event(tmp_path, record,
         assert images[-1] is not None and images[-1].shape[0] > 7 * 100  # one panel per joint and the gripper
     assert not _has(images[0], colour) and _has(images[1], colour)
     assert _has(images[0], _INFO) and _has(images[1], _INFO)  # both episodes start with a clamp (an info event)
-    columns = np.where(np.all(images[1][50:-100] == np.array(colour, np.uint8), axis=-1).any(axis=0))[0]
+    tall = np.all(images[1] == np.array(colour, np.uint8), axis=-1).sum(axis=0) > 300  # a line through the panels,
+    columns = np.where(tall)[0]  # not the event list's text below them (its length varies with the events)
     middle = 70 + (1100 - 70 - 20) * 50 / 99  # tick 50 of 0..99 across the panels
     assert abs(np.median(columns) - middle) < 5  # the line stands at the event's time
 

@@ -1,9 +1,11 @@
 """Joint shaping (safety.limits) and the controlled stop (safety.stopping): properties over arbitrary inputs."""
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from safety.config import SafetyConfig
 from safety.limits import MotionLimiter
 from safety.stopping import StopPlan
 from stack.description import arm_spec
@@ -52,6 +54,30 @@ def test_any_stream_is_shaped_inside_position_velocity_and_acceleration_limits(r
     assert np.all(np.abs(a) <= ARM.a_max + 1e-6)
 
 
+@given(st.integers(0, 5), st.floats(-0.8, 0.8), st.floats(0.1, 1.0))
+def test_the_controlled_stop_from_any_tick_of_a_pursuit_ends_near_the_proposal_not_far_past_it(joint, offset, scale):
+    """The supervisor checks each target's jerk-limited stop, so closing a lag must not commit that stop far past the
+    proposal (a proposal 2 cm above the table, a stop 3 cm past it: a protective stop on a good approach). Allowed:
+    the velocity hump a^2/2j of turning from accelerating to braking, carried over the braking lead (0.055 rad on the
+    Nova 5; closing at full deceleration without the lead overshot by 0.4 rad). One joint: the stop is
+    time-synchronised, so with several moving a nearly-arrived joint is stretched to the slowest one's stop."""
+    target = ARM.home.copy()
+    target[joint] += offset
+    path, _ = _run(_limiter(), [target] * 300, ARM.home.copy(), scale)
+    v = np.diff(path, axis=0) / DT
+    a = np.diff(np.vstack([np.zeros(6), v]), axis=0) / DT
+    stop = StopPlan(6, ARM.v_max, ARM.a_max, ARM.j_max)
+    a_max, j_max = ARM.a_max[joint], ARM.j_max[joint]
+    hump = a_max**2 / (2 * j_max)
+    allowance = hump * (DT + 2 * a_max / j_max) + hump**2 / (2 * a_max)
+    pose = np.zeros(6)
+    for q, v_k, a_k in zip(path[1:], v, a):
+        stop.plan(q, v_k, a_k)
+        along = np.array([stop.position(t, pose)[joint] for t in np.linspace(0, stop.duration, 20)])
+        past = (along - target[joint]).max() if offset > 0 else (target[joint] - along).max()
+        assert past <= allowance, (q[joint], v_k[joint], a_k[joint], past)
+
+
 @given(st.lists(st.floats(-0.8, 0.8), min_size=6, max_size=6))
 def test_a_jump_is_approached_without_overshoot_and_reached(offset):
     target = ARM.home + np.array(offset)  # inside the joint limits
@@ -92,6 +118,16 @@ def test_a_controlled_stop_comes_to_rest_within_acceleration_and_jerk_limits(v, 
     assert np.abs(acc).max() <= ARM.a_max[0] * 1.01 + 1e-6
     np.testing.assert_allclose(samples[-1], plan.end)
     assert np.all(samples >= plan.low - 1e-9) and np.all(samples <= plan.high + 1e-9)
+
+
+@pytest.mark.parametrize("name", ["nova5", "nova2"])
+def test_every_arm_s_checked_joint_range_contains_zero_where_ruckig_widens_the_stop_s_extremes(name):
+    """Ruckig 0.19's position_extrema in its velocity interface take in a spurious 0 (a joint at -1.9 rad braking
+    upwards reports a maximum of 0.0): the extremes are wide only towards 0, so the crossing check stays
+    conservative, and never falsely trips, while 0 lies inside every joint's checked range."""
+    arm = arm_spec(name)
+    margin = SafetyConfig().for_arm(name).joints.position_margin
+    assert np.all(arm.q_min + margin < 0) and np.all(arm.q_max - margin > 0)
 
 
 def test_a_stop_from_rest_is_a_hold():

@@ -65,6 +65,53 @@ def test_reduced_speed_near_the_boundary_ends_on_its_own_once_clear(make_rig):
     assert rig.supervisor.events[-1].kind == "normal_speed"
 
 
+def _approach(rig, shoulder, wrist, seconds, hold_ticks=150):
+    """Lower the open gripper towards the table from home along a smooth plan (shoulder and wrist pitch), then hold:
+    the kind of reach a policy makes for a grasp. Returns the events other than limiting, and any contact."""
+    arm = rig.supervisor.arm
+    goal = arm.home.copy()
+    goal[1], goal[3] = shoulder, wrist
+    n, contacts = round(seconds / DT), []
+    for k in range(n + hold_ticks):
+        s = min(k / n, 1.0)
+        _tick(rig, Proposal(np.append(arm.home + (goal - arm.home) * (1 - np.cos(np.pi * s)) / 2, 0.75)), k)
+        contacts += rig.twin.arm_contacts()
+    return goal, [(e.tick, e.kind, e.reason) for e in rig.supervisor.events if e.kind != "clamped"], contacts
+
+
+def test_a_reach_whose_full_speed_stop_would_meet_the_table_slows_down_and_arrives(make_rig):
+    # No reduced-speed band, so only the full-speed stopping path (which would come within 7 mm of the table, inside
+    # the 10 mm clearance) slows the arm: it used to stop it. The goal leaves the fingers 56 mm above the table.
+    rig = make_rig(arm_spec("nova5"), SafetyConfig(reduced_speed_band=0.0))
+    goal, events, contacts = _approach(rig, -0.56, 0.75, 0.5)
+    assert [kind for _, kind, _ in events] == ["reduced_speed", "normal_speed"]
+    assert events[0][2].startswith("slowing down: at full speed the stopping path at ")
+    assert "and table" in events[0][2] and rig.supervisor.state is SafetyState.NORMAL
+    np.testing.assert_allclose(rig.driver.received[-1].q, goal, atol=1e-9)
+    assert rig.violations() == [] and contacts == []
+
+
+def test_a_reach_into_the_table_still_ends_in_a_protective_stop_clear_of_it(make_rig):
+    rig = make_rig(arm_spec("nova5"), SafetyConfig(reduced_speed_band=0.0))
+    _, events, contacts = _approach(rig, -0.72, 0.75, 0.5)  # the goal puts the finger pads 3 mm from the table
+    assert [kind for _, kind, _ in events][-1] == "protective_stop" and "and table" in events[-1][2]
+    assert rig.supervisor.state is SafetyState.PROTECTIVE_STOP
+    assert rig.violations() == [] and contacts == []
+
+
+def test_reduced_speed_ends_only_when_the_first_ticks_at_full_speed_stay_clear(make_rig):
+    # Slowed near the table, the arm lags its plan; its short stopping path is clear for 0.25 s, but closing the lag
+    # at full speed would bring the stopping path near again within two ticks (it did: normal, then reduced again).
+    rig = make_rig(arm_spec("nova5"))
+    goal, events, contacts = _approach(rig, -0.6, 0.75, 0.5)  # fingers 34 mm above the table at the goal
+    transitions = [(tick, kind) for tick, kind, _ in events]
+    assert transitions[0][1] == "reduced_speed" and "protective_stop" not in dict(transitions).values()
+    for (tick, kind), (next_tick, next_kind) in zip(transitions, transitions[1:]):
+        assert not (kind == "normal_speed" and next_kind == "reduced_speed" and next_tick - tick <= 5), transitions
+    np.testing.assert_allclose(rig.driver.received[-1].q, goal, atol=1e-9)
+    assert rig.violations() == [] and contacts == []
+
+
 def test_reset_needs_a_name_waits_for_rest_and_for_the_cause_to_clear(make_rig, moves):
     arm = arm_spec("nova5")
     rig = make_rig(arm)
