@@ -21,7 +21,7 @@ from stack.core.errors import ConfigError
 
 CHECKPOINTS = Path(policies.__file__).resolve().parent / "checkpoints"
 # each has policies/checkpoints/<task>_lowdim.pt
-SHIPPED_TASKS = ("R1", "R2", "R3", "R4", "T3", "T4", "T6", "T7", "T8", "T9", "T10")
+SHIPPED_TASKS = ("R1", "R2", "R3", "R4", "T1", "T2", "T3", "T4", "T6", "T7", "T8", "T9", "T10")
 DEFAULT_CHECKPOINTS = {task: CHECKPOINTS / f"{task.lower()}_lowdim.pt" for task in SHIPPED_TASKS}
 
 
