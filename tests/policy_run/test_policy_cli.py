@@ -47,7 +47,7 @@ def test_a_missing_or_corrupt_checkpoint_is_a_clear_error(command, tmp_path, cap
     (["--robot", "nova", "--source", "policy"], "controller gives no object poses"),
     (["--source", "scripted", "--task", "R1"], "policy.task: the scripted motion runs no task"),
     (["--task", "R33"], "did you mean 'R3'"),
-    (["--task", "T1"], "no checkpoint ships for task 'T1'"),
+    (["--task", "T5"], "no checkpoint ships for task 'T5'"),
     (["--step-limit", "-1"], "policy.step_limit"),
 ])
 def test_bad_policy_flags_name_the_problem(args, expected, capsys):
