@@ -67,7 +67,7 @@ def test_reduced_speed_near_the_boundary_ends_on_its_own_once_clear(make_rig):
 
 def _approach(rig, shoulder, wrist, seconds, hold_ticks=150):
     """Lower the open gripper towards the table from home along a smooth plan (shoulder and wrist pitch), then hold:
-    the kind of reach a policy makes for a grasp. Returns the events other than limiting, and any contact."""
+    the kind of reach a policy makes for a grasp. Returns the goal, the events other than limiting, and any contact."""
     arm = rig.supervisor.arm
     goal = arm.home.copy()
     goal[1], goal[3] = shoulder, wrist
@@ -93,7 +93,7 @@ def test_a_reach_whose_full_speed_stop_would_meet_the_table_slows_down_and_arriv
 
 def test_a_reach_into_the_table_still_ends_in_a_protective_stop_clear_of_it(make_rig):
     rig = make_rig(arm_spec("nova5"), SafetyConfig(reduced_speed_band=0.0))
-    _, events, contacts = _approach(rig, -0.72, 0.75, 0.5)  # the goal puts the finger pads 3 mm from the table
+    _, events, contacts = _approach(rig, -0.72, 0.75, 0.5)  # the goal puts a finger pad 29 mm into the table
     assert [kind for _, kind, _ in events][-1] == "protective_stop" and "and table" in events[-1][2]
     assert rig.supervisor.state is SafetyState.PROTECTIVE_STOP
     assert rig.violations() == [] and contacts == []
