@@ -254,14 +254,18 @@ class SafetySupervisor:
 
     def _shape(self, target: np.ndarray, scale: float) -> tuple[int, str]:
         """Shape `target` at `scale` into the candidate and plan its stop: the limiter's bits, any limit crossed."""
-        dt = self.servo_period
         flags = self.limiter.shape(target, self._q, self._v, self._x, scale, self._cand)
-        np.subtract(self._cand, self._q, out=self._cand_v)
-        self._cand_v /= dt
-        np.subtract(self._cand_v, self._v, out=self._cand_a)
-        self._cand_a /= dt
+        self._differences()
         self._probe.plan(self._cand, self._cand_v, self._cand_a)
         return flags, self._probe.crossing(self._low_tol, self._high_tol)
+
+    def _differences(self) -> None:
+        """The candidate's velocity and acceleration as the per-tick differences the arm sees (not Ruckig's
+        continuous ones, for a stop), so that shaping or another stop can take over without a step in acceleration."""
+        np.subtract(self._cand, self._q, out=self._cand_v)
+        self._cand_v /= self.servo_period
+        np.subtract(self._cand_v, self._v, out=self._cand_a)
+        self._cand_a /= self.servo_period
 
     def _update_speed_state(self, tick: int, target: np.ndarray, gripper: float, slowed: str) -> None:
         """`slowed`: why full speed was refused this tick ('' when it was not)."""
@@ -285,7 +289,7 @@ class SafetySupervisor:
         soon is not: without this look, reduced speed would end and a few ticks later slow down again, or stop.
         Not clear: stay slow, and look again once the arm has been clear for another while.
         """
-        dt, q, v, a = self.servo_period, self._cand.copy(), self._cand_v.copy(), self._cand_a.copy()
+        dt, q, v = self.servo_period, self._cand.copy(), self._cand_v.copy()
         shaped = np.empty_like(q)  # (a rare look, so plain arrays: at most once per RECOVER_S)
         for k in range(1, self._probe_ticks + 1):
             proposal = target + k * self._step
@@ -320,12 +324,7 @@ class SafetySupervisor:
         if self._stopping:
             self._stop_t += self.servo_period
             self._stop.position(self._stop_t, self._cand)
-            # The commanded state is kept as the per-tick differences the arm sees, not Ruckig's continuous ones,
-            # so that shaping or another stop can take over from it without a step in acceleration.
-            np.subtract(self._cand, self._q, out=self._cand_v)
-            self._cand_v /= self.servo_period
-            np.subtract(self._cand_v, self._v, out=self._cand_a)
-            self._cand_a /= self.servo_period
+            self._differences()
             self._stopping = self._stop_t < self._stop.duration
             return self._send(self._cand, self._cand_v, self._cand_a, gripper, tick, state)
         self._cand_v[:] = 0.0

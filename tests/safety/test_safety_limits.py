@@ -30,6 +30,12 @@ def _run(limiter, targets, q0, scale=1.0):
     return np.array(path), flags
 
 
+def _rates(path):
+    """Per-tick velocity and acceleration of a path that starts at rest."""
+    v = np.diff(path, axis=0) / DT
+    return v, np.diff(np.vstack([np.zeros(6), v]), axis=0) / DT
+
+
 @given(amplitude=st.floats(0.0, 0.4), frequency=st.floats(0.1, 0.6), phase=st.floats(0, 6.3))
 def test_a_proposal_within_the_limits_passes_unchanged(amplitude, frequency, phase):
     t = np.arange(300) * DT
@@ -47,8 +53,7 @@ def test_a_proposal_within_the_limits_passes_unchanged(amplitude, frequency, pha
 def test_any_stream_is_shaped_inside_position_velocity_and_acceleration_limits(raw, scale):
     targets = [np.array(r) for r in raw for _ in range(5)]  # each held for 5 ticks: jumps, then pursuit
     path, _ = _run(_limiter(), targets, ARM.home.copy(), scale)
-    v = np.diff(path, axis=0) / DT
-    a = np.diff(np.vstack([np.zeros(6), v]), axis=0) / DT
+    v, a = _rates(path)
     assert np.all(path >= LOW - 1e-12) and np.all(path <= HIGH + 1e-12)
     assert np.all(np.abs(v) <= ARM.v_max + 1e-9)
     assert np.all(np.abs(a) <= ARM.a_max + 1e-6)
@@ -64,8 +69,7 @@ def test_the_controlled_stop_from_any_tick_of_a_pursuit_ends_near_the_proposal_n
     target = ARM.home.copy()
     target[joint] += offset
     path, _ = _run(_limiter(), [target] * 300, ARM.home.copy(), scale)
-    v = np.diff(path, axis=0) / DT
-    a = np.diff(np.vstack([np.zeros(6), v]), axis=0) / DT
+    v, a = _rates(path)
     stop = StopPlan(6, ARM.v_max, ARM.a_max, ARM.j_max)
     a_max, j_max = ARM.a_max[joint], ARM.j_max[joint]
     hump = a_max**2 / (2 * j_max)
