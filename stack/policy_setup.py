@@ -2,7 +2,7 @@
 
 A checkpoint trained on a `sim.demos` set carries that set's task, instruction, step limit B and action rate in its
 meta (policies/train.py); they are checked here, so a checkpoint for another task, or one that holds no plug-in when
-ActMem is asked for, is refused with what to do instead. The shipped checkpoints for R1-R4 (R3 the default) live in
+ActMem is asked for, is refused with what to do instead. The shipped checkpoints, one per task (R3 the default), live in
 policies/checkpoints/ (how they were made: docs/default-policy.md).
 """
 
@@ -21,7 +21,7 @@ from stack.core.errors import ConfigError
 
 CHECKPOINTS = Path(policies.__file__).resolve().parent / "checkpoints"
 # each has policies/checkpoints/<task>_lowdim.pt
-SHIPPED_TASKS = ("R1", "R2", "R3", "R4", "T1", "T2", "T3", "T4", "T6", "T7", "T8", "T9", "T10")
+SHIPPED_TASKS = ("R1", "R2", "R3", "R4", "T1", "T2", "T3", "T4", "T5", "T6", "T7", "T8", "T9", "T10")
 DEFAULT_CHECKPOINTS = {task: CHECKPOINTS / f"{task.lower()}_lowdim.pt" for task in SHIPPED_TASKS}
 
 

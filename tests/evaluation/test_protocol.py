@@ -136,10 +136,12 @@ def test_the_command_runs_resumes_and_writes_the_tables(tmp_path, capsys):
 
 
 def test_a_task_without_a_trained_checkpoint_is_refused_naming_what_to_train(tmp_path, capsys):
-    assert evaluate_main(["--task", "R3", "T5", "--trials", "1", "--out", str(tmp_path), "--no-progress"]) == 2
+    # every task ships an ActMem checkpoint; no task ships its ablations
+    assert evaluate_main(["--task", "R3", "T5", "--variants", "actmem", "no-pae", "--trials", "1", "--out",
+                          str(tmp_path), "--no-progress"]) == 2
     err = capsys.readouterr().err
-    assert "no trained checkpoint for task T5, variant actmem, train seed 0" in err
-    assert "python -m sim.demos --task T5" in err and "policies.train" in err and "--checkpoint-dir" in err
+    assert "no trained checkpoint for task R3, variant no-pae, train seed 0" in err
+    assert "python -m sim.demos --task R3" in err and "--ablation no_pae" in err and "--checkpoint-dir" in err
     assert not (tmp_path / "episodes.jsonl").exists()  # refused before anything ran
     assert evaluate_main(["--task", "R3", "--train-seeds", "2", "--out", str(tmp_path), "--no-progress"]) == 2
     assert "train seed 1" in capsys.readouterr().err

@@ -5,6 +5,7 @@ import re
 import pytest
 
 from stack.evaluate import main as evaluate_main
+from stack.policy_setup import DEFAULT_CHECKPOINTS
 from stack.run import main as run_main
 
 
@@ -47,12 +48,18 @@ def test_a_missing_or_corrupt_checkpoint_is_a_clear_error(command, tmp_path, cap
     (["--robot", "nova", "--source", "policy"], "controller gives no object poses"),
     (["--source", "scripted", "--task", "R1"], "policy.task: the scripted motion runs no task"),
     (["--task", "R33"], "did you mean 'R3'"),
-    (["--task", "T5"], "no checkpoint ships for task 'T5'"),
     (["--step-limit", "-1"], "policy.step_limit"),
 ])
 def test_bad_policy_flags_name_the_problem(args, expected, capsys):
     assert run_main([*args, "--no-log"]) == 2
     assert expected in capsys.readouterr().err
+
+
+def test_a_task_whose_checkpoint_is_not_in_this_checkout_is_refused(monkeypatch, capsys):
+    monkeypatch.delitem(DEFAULT_CHECKPOINTS, "T5")  # a checkout that ships no T5 policy (every task has one today)
+    assert run_main(["--task", "T5", "--no-log"]) == 2
+    err = capsys.readouterr().err
+    assert "no checkpoint ships for task 'T5'" in err and "--checkpoint" in err
 
 
 def test_a_checkpoint_for_another_task_or_without_a_plug_in_is_refused(toy_checkpoint, tmp_path, capsys):
